@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ironcal.vectors import row_norms
+
 
 @dataclass(frozen=True, eq=False)
 class SphereCells:
@@ -32,7 +34,7 @@ class SphereCells:
     def index(self, directions: np.ndarray) -> np.ndarray:
         """Cell index (N,) of each direction (N, 3); the vectors need not be unit length but must be non-zero."""
         d = np.asarray(directions, dtype=float)
-        norm = np.linalg.norm(d, axis=1)
+        norm = row_norms(d)
         z = np.clip(d[:, 2] / norm, -1.0, 1.0)
         zone = np.clip(np.searchsorted(self.z_edges, z, side="right") - 1, 0, len(self.sectors) - 1)
         lon = np.mod(np.arctan2(d[:, 1], d[:, 0]), 2 * np.pi)

@@ -108,12 +108,12 @@ def signed_permutations() -> np.ndarray:
 def down_directions(accel: np.ndarray) -> np.ndarray:
     """Unit vectors (N, 3) of the downward vertical in the body frame from specific force (N, 3), any unit."""
     accel = np.asarray(accel, dtype=float)
-    return -accel / np.linalg.norm(accel, axis=1, keepdims=True)
+    return -accel / vectors.row_norms(accel)[:, None]
 
 
 def dip_angles_deg(mag: np.ndarray, accel: np.ndarray) -> np.ndarray:
     """Per-sample dip (N,), degrees below the horizontal, of field ``mag`` (N, 3) given specific force (N, 3)."""
-    unit = np.asarray(mag, dtype=float) / np.linalg.norm(mag, axis=1, keepdims=True)
+    unit = np.asarray(mag, dtype=float) / vectors.row_norms(mag)[:, None]
     return np.degrees(np.arcsin(np.clip(np.einsum("ij,ij->i", unit, down_directions(accel)), -1.0, 1.0)))
 
 
@@ -126,13 +126,13 @@ def quasi_static(
 ) -> np.ndarray:
     """Mask (N,) of samples whose |f| is within ``tolerance`` of the median |f| and, with a gyroscope
     (deg/s), whose rotation rate is below ``max_rate_dps``: the samples where f is gravity alone."""
-    norm = np.linalg.norm(accel, axis=1)
+    norm = vectors.row_norms(accel)
     median = vectors.median(norm)
     if not median > 0:  # no specific force at all: nothing is known to be at rest
         return np.zeros(len(norm), dtype=bool)
     mask = np.abs(norm / median - 1.0) <= tolerance
     if gyro_dps is not None:
-        mask &= np.linalg.norm(gyro_dps, axis=1) <= max_rate_dps
+        mask &= vectors.row_norms(gyro_dps) <= max_rate_dps
     return mask
 
 
@@ -432,7 +432,7 @@ def dip_statistics(mag: np.ndarray, accel: np.ndarray, use: np.ndarray) -> DipSt
 
     The one dip-angle spread of ironcal: ``fit`` checks it, ``heading`` and ``report`` print it.
     """
-    use = np.asarray(use, dtype=bool) & (np.linalg.norm(accel, axis=1) > 0) & (np.linalg.norm(mag, axis=1) > 0)
+    use = np.asarray(use, dtype=bool) & (vectors.row_norms(accel) > 0) & (vectors.row_norms(mag) > 0)
     if use.sum() < MIN_STATIC_SAMPLES:
         return None
     dips = dip_angles_deg(np.asarray(mag)[use], np.asarray(accel)[use])

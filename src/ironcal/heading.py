@@ -26,6 +26,7 @@ from ironcal.calibration import Calibration
 from ironcal.errors import InputError
 from ironcal.geomag import DateLike, Place, field_at
 from ironcal.recording import Recording
+from ironcal.vectors import row_norms
 
 #: Beyond this |pitch| (degrees) the x axis is nearly vertical and its azimuth ill-defined.
 GIMBAL_PITCH_DEG = 80.0
@@ -172,7 +173,7 @@ def _with_accel(rec: Recording, accel: np.ndarray) -> Recording:
 
 def _check_accel(rec: Recording) -> None:
     """Refuse rows with no specific force: they have no vertical, and would read as level (roll 180, pitch 0)."""
-    zero = np.flatnonzero(~(np.linalg.norm(rec.accel, axis=1) > 0))
+    zero = np.flatnonzero(~(row_norms(rec.accel) > 0))
     if len(zero):
         row = int(zero[0])
         line = f":{int(rec.line_numbers[row])}" if rec.line_numbers is not None else ""

@@ -1,5 +1,5 @@
-"""Affine maps and vector lengths of (N, D) sample arrays, in blocks: the same numbers, less memory; and the
-median of a vector.
+"""Affine maps and vector lengths of (N, D) sample arrays, in blocks: the same numbers, less memory; the
+lengths of rows and the median of a vector, numpy's numbers in less time.
 
 ``matrix · (v − offset)`` of a whole recording as one matrix product puts an N×3 temporary beside the
 result and, past about 10⁵ rows, starts OpenBLAS's thread pool, which on a busy 2-core machine costs
@@ -47,6 +47,18 @@ def length_stats(v: np.ndarray, units: str, offset: np.ndarray | None = None, ma
         "max": float(norms.max()),
         "spread_percent": 100.0 * std / mean if mean > 0 else None,
     }
+
+
+def row_norms(v: np.ndarray) -> np.ndarray:
+    """``numpy.linalg.norm(v, axis=1)`` (N,) for v (N, D), bit for bit, in half its time: the squares summed
+    column by column in the same order as its reduction (for D ≤ 7; beyond, its own), without the reduction over short rows."""
+    v = np.asarray(v, dtype=float)
+    if v.ndim != 2 or not 1 <= v.shape[1] <= 7:
+        return np.linalg.norm(v, axis=1)
+    total = v[:, 0] * v[:, 0]
+    for j in range(1, v.shape[1]):
+        total += v[:, j] * v[:, j]
+    return np.sqrt(total, out=total)
 
 
 def median(values: np.ndarray) -> np.float64:

@@ -65,7 +65,7 @@ STATIC_TOLERANCE = 0.05
 def gravity_from_accel(accel: np.ndarray, sin_incl: float | None) -> Gravity | None:
     """Quasi-static specific force scaled to a median length of 1 (so counts work as well as g)."""
     a = np.asarray(accel, dtype=float)
-    length = np.linalg.norm(a, axis=1)
+    length = vectors.row_norms(a)
     median = vectors.median(length)
     if not median > 0:
         return None
@@ -351,7 +351,7 @@ def _estimated_inclination_note(gravity: Gravity, fit: MLFit) -> list[str]:
     high and heading 0.76° RMS against 0.16° magnetometer-only and 0.07° with the inclination
     given; ±45°: 0.21°, 0.09°, 0.07°; full rotations: no bias)."""
     f = gravity.force[gravity.usable]
-    down = -f / np.linalg.norm(f, axis=1)[:, None]
+    down = -f / vectors.row_norms(f)[:, None]
     mean = down.mean(axis=0)
     tilt = float(np.percentile(np.degrees(np.arccos(np.clip(down @ (mean / np.linalg.norm(mean)), -1, 1))), 95))
     if tilt >= TILT_LIMITED_DEG:
@@ -423,7 +423,7 @@ def _report(
         result.details["accel_bias"] = fit.accel_bias.tolist()
         result.details["rotation_to_accel_frame"] = fit.rotation.tolist()
         x = gravity.force[inl] - fit.accel_bias
-        down = -x / np.linalg.norm(x, axis=1)[:, None]
+        down = -x / vectors.row_norms(x)[:, None]
     result.uncertainty = quality.predicted_errors(
         fit, mag[inl], sin_incl, down, model_error, accel_present=accel_present
     )

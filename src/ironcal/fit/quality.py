@@ -16,6 +16,7 @@ from ironcal.fit.limits import MAX_SCATTER
 from ironcal.fit.ml import MLFit, calibrated_jacobian
 from ironcal.fit.models import MODELS
 from ironcal.fit.robust import OUTLIER_Z
+from ironcal.vectors import row_norms
 
 #: Predicted RMS heading error above which the calibration carries a warning, degrees.
 HEADING_WARN_DEG = 0.5
@@ -139,7 +140,7 @@ def predicted_errors(
 
 
 def spread_percent(v: np.ndarray) -> float:
-    norms = np.linalg.norm(v, axis=1)
+    norms = row_norms(v)
     return float(100.0 * norms.std() / norms.mean())
 
 

@@ -23,6 +23,7 @@ from matplotlib.ticker import MaxNLocator
 
 from ironcal.heading import angle_difference_deg
 from ironcal.noise import FLICKER_FLOOR_FACTOR
+from ironcal.vectors import row_norms
 
 BEFORE = "#E69F00"
 AFTER = "#0072B2"
@@ -255,7 +256,7 @@ def norm_histogram_figure(
             (axs[0], raw, input_units, BEFORE, "raw"),
             (axs[1], calibrated, output_units, AFTER, "calibrated"),
         ):
-            norm = np.linalg.norm(data, axis=1)
+            norm = row_norms(data)
             lo, hi = np.percentile(norm, [0.5, 99.5])
             lo, hi = lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo)
             beyond = int(np.sum((norm < lo) | (norm > hi)))
@@ -282,7 +283,7 @@ def norm_histogram_figure(
 
 def _lon_lat(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Azimuth in the sensor x-y plane and elevation towards +z, radians, of vectors (N, 3)."""
-    r = np.linalg.norm(v, axis=1)
+    r = row_norms(v)
     return np.arctan2(v[:, 1], v[:, 0]), np.arcsin(np.clip(v[:, 2] / r, -1, 1))
 
 
