@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ironcal import csv_region
+from ironcal import csv_region, vectors
 from ironcal.atomic import atomic_write, check_output_path
 from ironcal.csv_write import write_table
 from ironcal.errors import InputError, mention
@@ -347,7 +347,9 @@ def _sections(p: Path, path: str):
     head = _head(p, path)
     if head is not None:
         declared, header, text_lines, number, first, offset = head
-        region = csv_region.scan(p, offset, _delimiter(first))
+        delim = _delimiter(first)
+        trailing = delim is not None and first.rstrip().endswith(delim)  # "1,2,3,": its delimiters counted
+        region = csv_region.scan(p, offset, delim, count_delims=trailing)
         if region is not None:
             numbers = np.arange(number, number + region.n_lines)
             return declared, header, text_lines, _DataRows(None, numbers, first=first, path=p, region=region)
@@ -551,7 +553,8 @@ def read_recording(
             return None
         if not all(present):
             raise InputError(f"{kind} needs three columns, found only {[k for k in keys if k in colmap]}", where=where)
-        return values[:, [colmap[k] for k in keys]]
+        cols = [colmap[k] for k in keys]
+        return values if cols == list(range(ncols)) else values[:, cols]  # no copy of an mx,my,mz file
 
     def scalar(key: str) -> np.ndarray | None:
         return values[:, colmap[key]] if key in colmap else None
@@ -621,10 +624,10 @@ def _traces_an_ellipsoid(block: np.ndarray) -> bool:
 def _block_stats(block: np.ndarray) -> tuple[float, float]:
     """Median |v| and its median absolute deviation over the median."""
     norms = np.linalg.norm(block, axis=1)
-    median = float(np.median(norms))
+    median = float(vectors.median(norms))
     if not median > 0:
         return 0.0, np.inf
-    return median, float(np.median(np.abs(norms - median)) / median)
+    return median, float(vectors.median(np.abs(norms - median)) / median)
 
 
 def _gravity_unit(median: float, mad: float) -> str | None:
@@ -710,7 +713,7 @@ def columns_from_data(values: np.ndarray, path: str) -> tuple[list[str], str | N
 
 def _unit_guess(mag: np.ndarray) -> list[str]:
     """A note when undeclared magnetometer values have the size of the Earth's field in gauss or mG."""
-    median = float(np.median(np.linalg.norm(mag, axis=1))) if len(mag) else 0.0
+    median = float(vectors.median(np.linalg.norm(mag, axis=1))) if len(mag) else 0.0
     for low, high, unit, name in ((0.2, 0.7, "G", "gauss"), (200.0, 700.0, "mG", "milligauss")):
         if low <= median <= high:
             return [

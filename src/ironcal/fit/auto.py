@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ironcal import vectors
 from ironcal.errors import CalibrationError, mention
 from ironcal.fit import observability, quality, uncertainty
 from ironcal.fit.crb import crb
@@ -64,8 +65,8 @@ STATIC_TOLERANCE = 0.05
 def gravity_from_accel(accel: np.ndarray, sin_incl: float | None) -> Gravity | None:
     """Quasi-static specific force scaled to a median length of 1 (so counts work as well as g)."""
     a = np.asarray(accel, dtype=float)
-    length = np.linalg.norm(a, axis=1)
-    median = np.median(length)
+    length = vectors.row_norms(a)
+    median = vectors.median(length)
     if not median > 0:
         return None
     usable = np.abs(length / median - 1.0) < STATIC_TOLERANCE
@@ -82,7 +83,7 @@ def robust_start(mag: np.ndarray, weights: np.ndarray | None, rounds: int = 4) -
     for _ in range(rounds):
         start = fit_li_griffiths(mag[keep], None if weights is None else weights[keep])
         r = np.linalg.norm((mag - start.centre) @ sqrtm_spd(start.shape), axis=1) - 1.0
-        new = np.abs(r - np.median(r[keep])) < 3.0 * mad_scale(r[keep])
+        new = np.abs(r - vectors.median(r[keep])) < 3.0 * mad_scale(r[keep])
         if np.array_equal(new, keep) or new.sum() < 0.5 * len(mag):
             break
         keep = new
@@ -350,7 +351,7 @@ def _estimated_inclination_note(gravity: Gravity, fit: MLFit) -> list[str]:
     high and heading 0.76° RMS against 0.16° magnetometer-only and 0.07° with the inclination
     given; ±45°: 0.21°, 0.09°, 0.07°; full rotations: no bias)."""
     f = gravity.force[gravity.usable]
-    down = -f / np.linalg.norm(f, axis=1)[:, None]
+    down = -f / vectors.row_norms(f)[:, None]
     mean = down.mean(axis=0)
     tilt = float(np.percentile(np.degrees(np.arccos(np.clip(down @ (mean / np.linalg.norm(mean)), -1, 1))), 95))
     if tilt >= TILT_LIMITED_DEG:
@@ -422,7 +423,7 @@ def _report(
         result.details["accel_bias"] = fit.accel_bias.tolist()
         result.details["rotation_to_accel_frame"] = fit.rotation.tolist()
         x = gravity.force[inl] - fit.accel_bias
-        down = -x / np.linalg.norm(x, axis=1)[:, None]
+        down = -x / vectors.row_norms(x)[:, None]
     result.uncertainty = quality.predicted_errors(
         fit, mag[inl], sin_incl, down, model_error, accel_present=accel_present
     )

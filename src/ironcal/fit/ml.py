@@ -49,7 +49,7 @@ from ironcal.fit.ml_residuals import _Layout, _State, parameter_names, residuals
 from ironcal.fit.ml_solve import MAX_ITER, Problem, Scales, Sums
 from ironcal.fit.models import basis, initial_coefficients, shape_matrix
 from ironcal.fit.robust import LOSSES, mad_scale
-from ironcal.vectors import affine
+from ironcal.vectors import affine, median
 
 __all__ = ["MAX_ITER", "_Layout", "_State", "parameter_names", "residuals"]  # re-exported for crb and the tests
 
@@ -257,7 +257,7 @@ def _setup(mag, model, init_centre, init_shape_a, gravity, weights, rotation, no
         state.sin_incl = (
             float(gravity.sin_incl)
             if gravity.sin_incl is not None
-            else float(np.median(problem.residuals(state)[1][gravity.usable]))
+            else float(median(problem.residuals(state)[1][gravity.usable]))
         )
     return problem, state
 
@@ -332,7 +332,9 @@ def calibrated_jacobian(fit: MLFit, mag: np.ndarray) -> tuple[np.ndarray, np.nda
     r = fit.rotation[:d, :d]
     y = mag - fit.centre
     w = y @ fit.matrix.T
-    cols = [np.broadcast_to(-(r @ fit.shape), (n, d, d)), np.einsum("ij,kjl,nl->nik", r, b, y)]
+    rb = np.einsum("ij,kjl->kil", r, b)  # R Bₖ (k, D, D); then (R Bₖ y)ᵢ for every sample as one product
+    shape_cols = (y @ rb.reshape(-1, d).T).reshape(n, len(b), d).transpose(0, 2, 1)
+    cols = [np.broadcast_to(-(r @ fit.shape), (n, d, d)), shape_cols]
     if fit.estimates_rotation:
         wx = np.zeros((n, 3, 3))
         wx[:, 0, 1], wx[:, 0, 2], wx[:, 1, 2] = w[:, 2], -w[:, 1], w[:, 0]
