@@ -68,7 +68,7 @@ def test_an_input_reached_through_another_name_is_refused(tmp_path):
 
 
 def test_an_unwritable_place_is_an_input_error(tmp_path):
-    with pytest.raises(InputError, match="cannot write here"):
+    with pytest.raises(InputError, match="cannot write|permission denied"):
         with atomic_write("/proc/ironcal-test.json") as f:
             f.write("x")
     with pytest.raises(InputError, match="the output folder does not exist"):

@@ -16,7 +16,7 @@ class ExitCode(IntEnum):
     INTERNAL = 1  # a bug in ironcal: please report it
     BAD_INPUT = 2  # bad usage, unreadable or invalid input, refusing to overwrite
     NOT_CALIBRATABLE = 3  # the data are valid but cannot support the calibration asked for
-    INTERRUPTED = 130  # Ctrl-C
+    INTERRUPTED = 130  # Ctrl-C, SIGTERM or SIGHUP
 
 
 #: A parameter named in a message or hint: ``{param:field_ut}``. The library shows it as the Python
@@ -113,6 +113,11 @@ class InputError(IroncalError):
     """Bad usage or invalid input (exit code 2)."""
 
     exit_code = ExitCode.BAD_INPUT
+
+
+class OutputError(InputError):
+    """A write the system refused: a full disk, a quota, an I/O error, a read-only file system (exit code 2).
+    Its message says what was kept (see :func:`ironcal.atomic.write_error`)."""
 
 
 class CalibrationError(IroncalError):

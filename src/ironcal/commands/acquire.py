@@ -1,7 +1,7 @@
 """``ironcal acquire``: record a magnetometer from a serial port into a CSV, with live coverage feedback."""
 
 import argparse
-import signal
+import contextlib
 from typing import TextIO
 
 from ironcal.commands import options as O
@@ -55,14 +55,20 @@ def _summary(recorder, out: TextIO) -> None:
 
 
 def run(args: argparse.Namespace, out: TextIO) -> int:
-    from ironcal.serial.acquire import CsvSink, Recorder, open_port
+    from ironcal.serial.acquire import CsvSink, Recorder, open_port, stop_on_signals
     from ironcal.serial.decoder import StreamDecoder
 
     limits = O.limits_from(args)
     plain = O.plain_spec_from(args)
     CsvSink.check(args.output, force=args.force)
     port = open_port(args.port, args.baud)
-    sink = CsvSink(args.output, force=args.force, comments=[f"ironcal acquire from {args.port} at {args.baud} baud"])
+    try:
+        sink = CsvSink(
+            args.output, force=args.force, comments=[f"ironcal acquire from {args.port} at {args.baud} baud"]
+        )
+    except BaseException:
+        port.close()
+        raise
     live = None
 
     def on_event(text: str) -> None:
@@ -78,27 +84,26 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
         reopen=lambda path: open_port(path, args.baud),
         on_event=on_event,
     )
-
-    def stop(signum, frame):
-        recorder.stop_requested = True
-
-    handlers = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        if out.isatty() and not args.no_display:
-            from rich.console import Console
-            from rich.live import Live
+        with stop_on_signals(recorder):
+            if out.isatty() and not args.no_display:
+                from rich.console import Console
+                from rich.live import Live
 
-            from ironcal.serial.live import render
+                from ironcal.serial.live import render
 
-            with Live(render(recorder), console=Console(file=out), refresh_per_second=4, transient=False) as live:
-                recorder.run(refresh=lambda status: live.update(render(recorder)))
-            live = None
-        else:
-            recorder.run()
-    finally:
-        for sig, handler in handlers.items():
-            signal.signal(sig, handler)
+                with Live(render(recorder), console=Console(file=out), refresh_per_second=4, transient=False) as live:
+                    recorder.run(refresh=lambda status: live.update(render(recorder)))
+                live = None
+            else:
+                recorder.run()
+    finally:  # an interrupt before the run started: the sink (and its temporary) goes too
+        sink.close()
+        with contextlib.suppress(OSError):
+            recorder.port.close()
     _summary(recorder, out)
+    if sink.failed is not None:
+        raise sink.failed
     if recorder.status.port_lost:
         raise InputError(
             f"the port was lost and did not come back within {args.retry:g} s; "

@@ -1,7 +1,6 @@
 """``ironcal board-fit``: the board fits its own calibration while it is turned; the host shows the coverage."""
 
 import argparse
-import signal
 from pathlib import Path
 from typing import TextIO
 
@@ -65,11 +64,9 @@ def _render(fit):
 
 
 def _collect(fit, out: TextIO, display: bool) -> None:
-    def stop(signum, frame):
-        fit.stop_requested = True
+    from ironcal.serial.acquire import stop_on_signals
 
-    handlers = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with stop_on_signals(fit):
         if display:
             from rich.console import Console
             from rich.live import Live
@@ -78,9 +75,6 @@ def _collect(fit, out: TextIO, display: bool) -> None:
                 fit.run(refresh=lambda f: live.update(_render(f)))
         else:
             fit.run()
-    finally:
-        for sig, handler in handlers.items():
-            signal.signal(sig, handler)
 
 
 def _summary(cal, out: TextIO) -> None:
@@ -124,12 +118,10 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
         if output is not None and output.resolve() == Path(args.record).resolve():
             raise InputError("-o and --record name the same file", where="--record")
     port = open_port(args.port, args.baud)
-    sink = (
-        CsvSink(args.record, force=args.force, comments=[f"ironcal board-fit from {args.port}"])
-        if args.record
-        else None
-    )
+    sink = None
     try:
+        if args.record:
+            sink = CsvSink(args.record, force=args.force, comments=[f"ironcal board-fit from {args.port}"])
         conv = Conversation(port, args.port)
         fit = BoardFit(conv, limits, sink)
         hello = fit.start()
@@ -165,4 +157,6 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
             if sink.rows:
                 print(f"recorded {sink.rows} samples to {sink.path}", file=out)
         port.close()
+    if sink is not None and sink.failed is not None:
+        raise sink.failed
     return 0

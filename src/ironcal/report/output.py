@@ -8,13 +8,12 @@ for a moment neither exists.
 
 import json
 import os
-import shutil
-import tempfile
 from datetime import UTC, datetime
 from pathlib import Path
 
 from ironcal import __version__
-from ironcal.errors import InputError
+from ironcal.atomic import release, remove, signals_deferred, temporary_folder, write_error
+from ironcal.errors import CalibrationError, InputError
 from ironcal.report import html as H
 from ironcal.report.build import Report, build_report
 from ironcal.report.figures import png_bytes
@@ -313,21 +312,43 @@ def write_report(
     out = check_report_folder(out_dir, force=force, inputs=inputs)
     report = build_report(recording, calibration, static=static, truth=truth, rate_hz=rate_hz)
     page, pngs = render(report)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        summary = json.dumps(report.summary, indent=2, allow_nan=False) + "\n"
+    except ValueError:
+        raise CalibrationError(
+            "the report's figures hold a number that is not finite (an overflow): nothing was written",
+            where=str(out),
+            hint="check the calibration against the recording with `ironcal check`",
+        ) from None
+    kept = f"the report folder {out} is unchanged" if out.exists() else "nothing was written"
+    try:
+        tmp = temporary_folder(out)
+    except OSError as exc:
+        raise write_error(exc, out, kept) from None
     try:
         for name, data in pngs.items():
             _write_file(tmp / f"{name}.png", data)
-        _write_file(tmp / "summary.json", (json.dumps(report.summary, indent=2, allow_nan=False) + "\n").encode())
+        _write_file(tmp / "summary.json", summary.encode())
         _write_file(tmp / "index.html", page.encode())
         os.chmod(tmp, 0o755)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
+        with signals_deferred():
+            if out.exists():
+                old = temporary_folder(out, ".old")
+                os.replace(out, old)
+                try:
+                    os.replace(tmp, out)
+                except OSError:
+                    os.replace(old, out)  # the old report back where it was
+                    release(old)
+                    raise
+                remove(old)
+            else:
+                os.replace(tmp, out)
+            release(tmp)
+    except OSError as exc:
+        remove(tmp)
+        raise write_error(exc, out, kept) from None
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        remove(tmp)
         raise
     return out / "index.html"

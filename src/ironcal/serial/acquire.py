@@ -11,16 +11,26 @@ writes, and stops at the limits asked for.
 import contextlib
 import errno
 import os
+import signal
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import serial
 
-from ironcal.atomic import check_output_path
+from ironcal.atomic import (
+    check_output_path,
+    new_file_mode,
+    release,
+    remove,
+    signals_deferred,
+    temporary_file,
+    write_error,
+)
 from ironcal.coverage import Coverage, TurnHint, coverage, sphere_cells, turn_hint
-from ironcal.errors import InputError
+from ironcal.errors import InputError, OutputError
 from ironcal.frames import parse_axis_map
 from ironcal.recording import Recording, csv_header
 from ironcal.serial import protocol as P
@@ -34,6 +44,30 @@ COVERAGE_INTERVAL_S = 0.5
 #: Directions used for coverage at most (the samples are thinned evenly beyond this): about 7 ms of CPU per
 #: update, so that a long run stays well under 5 % of a core; a pass through a cell at hand speed keeps a point.
 COVERAGE_MAX_POINTS = 20_000
+
+
+#: The signals that stop a recording (Ctrl-C, a terminal closed, a service stopped): each one is a stop request.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+@contextlib.contextmanager
+def stop_on_signals(target) -> Iterator[None]:
+    """While the block runs, SIGINT, SIGTERM and SIGHUP set ``target.stop_requested`` instead of interrupting:
+    the recording ends at its next pass like at a limit, with its file whole and its summary. The previous
+    handlers come back afterwards (and a signal ignored before, as under ``nohup``, stays ignored)."""
+
+    def stop(signum, frame):
+        target.stop_requested = True
+
+    previous = {}
+    try:
+        for sig in STOP_SIGNALS:
+            if signal.getsignal(sig) is not signal.SIG_IGN:
+                previous[sig] = signal.signal(sig, stop)
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def open_port(path: str, baud: int) -> serial.Serial:
@@ -92,10 +126,13 @@ def hint_text(hint: TurnHint | None, hello: P.Hello | None) -> str:
 class CsvSink:
     """A recording CSV written incrementally: comments and header at the first sample, then rows.
 
-    The file is created at once (refused when it exists, unless ``force``), so the name is claimed before
-    the run; every row is handed to the OS as it is written and fsync'ed at least every second. With
-    ``force`` an existing file is replaced only when the first sample arrives (the new file is written
-    beside it until then), so a run that records nothing leaves it as it was.
+    Until the first sample the rows go to a hidden temporary beside the output; the output appears only
+    then, holding the header and that sample, so a run that records nothing (or is killed before the first
+    sample, even by SIGKILL) leaves no file to block the rerun, and with ``force`` an existing file is
+    replaced only then. Every row is handed to the OS whole, in one write, and fsync'ed at least every
+    second; a write the system refuses (a full disk, an I/O error) takes the file back to its last whole
+    row and raises :class:`~ironcal.errors.OutputError`, after which the sink is :attr:`failed` and the file,
+    every row complete, is what was kept.
     """
 
     @staticmethod
@@ -107,26 +144,25 @@ class CsvSink:
 
     def __init__(self, path: str | os.PathLike, *, force: bool, comments: list[str]):
         self.path = self.check(path, force=force)
-        self._replaces = force and self.path.exists()
-        self._written = self.path.with_name(f".{self.path.name}.partial") if self._replaces else self.path
+        self._force = force
+        dest = Path(os.path.realpath(self.path))
         try:
-            self._file = open(self._written, "w" if force else "x", encoding="utf-8", newline="")
-        except FileExistsError:
-            raise InputError(
-                "output file already exists",
-                where=str(self.path),
-                hint="pass --force to replace it, or choose another name",
-            ) from None
+            self._fd, self._tmp = temporary_file(dest, ".partial")
         except OSError as exc:
-            raise InputError(f"cannot create the output file: {exc.strerror}", where=str(self.path)) from None
+            raise write_error(exc, self.path, "nothing was written") from None
+        os.fchmod(self._fd, new_file_mode(dest))
+        self._dest = dest
         self._comments = comments
         self._layout: tuple | None = None
+        self._size = 0  # bytes of whole rows in the file
         self.rows = 0
         self.skipped = 0  # readings whose sensors differ from the header's
+        self.failed: OutputError | None = None
         self._synced = time.monotonic()
         self._dirty = False
+        self._closed = False
 
-    def _header(self, r: Reading, mag_units: str, with_seq: bool, extra: list[str]) -> None:
+    def _header(self, r: Reading, mag_units: str, with_seq: bool, extra: list[str]) -> bytes:
         empty3, empty = np.zeros((0, 3)), np.zeros(0)
         template = Recording(
             mag=empty3,
@@ -138,26 +174,73 @@ class CsvSink:
             overflow=np.zeros(0, bool),
         )
         names, units = csv_header(template)
-        if self._replaces:  # the first sample: now the old file goes (the open file moves with its name)
-            os.replace(self._written, self.path)
-            self._replaces, self._written = False, self.path
         self._layout = (r.accel is not None, r.gyro is not None, r.temp is not None, with_seq)
         lines = [f"# {c}" for c in self._comments + extra] + [units, ",".join(names + (["seq"] if with_seq else []))]
-        self._file.write("\n".join(lines) + "\n")
+        return ("\n".join(lines) + "\n").encode("utf-8")
+
+    def _kept(self) -> str:
+        if self.rows == 0:
+            return "nothing was written" + (f"; {self.path} is unchanged" if self.path.exists() else "")
+        return f"the {self.rows} samples before are saved in {self.path}, every row whole"
+
+    def _append(self, data: bytes) -> None:
+        """Write ``data`` (whole rows) or, if the system refuses, none of it: the file is cut back to its last row."""
+        view = memoryview(data)
+        try:
+            while view:
+                view = view[os.write(self._fd, view) :]
+        except BaseException as exc:
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, self._size)
+            if isinstance(exc, OSError):
+                self.failed = write_error(exc, self.path, self._kept())
+                raise self.failed from None
+            raise
+        self._size += len(data)
+
+    def _publish(self) -> None:
+        """Give the temporary (now holding the header and the first sample) the output's name."""
+        with signals_deferred():
+            try:
+                if self._force:
+                    os.replace(self._tmp, self._dest)
+                else:  # a link fails if the name was taken meanwhile: nothing is overwritten
+                    os.link(self._tmp, self._dest)
+                    os.unlink(self._tmp)
+            except FileExistsError:
+                self.failed = OutputError(
+                    "output file already exists (created while recording started); nothing was written",
+                    where=str(self.path),
+                    hint="pass --force to replace it, or choose another name",
+                )
+                raise self.failed from None
+            except OSError as exc:
+                self.failed = write_error(exc, self.path, self._kept())
+                raise self.failed from None
+            release(self._tmp)
+            self._tmp = None
 
     def write(self, r: Reading, mag_units: str, extra_comments: list[str]) -> None:
-        """Append one sample (``mag`` in ``mag_units``, accel g, gyro deg/s, temp degC)."""
+        """Append one sample (``mag`` in ``mag_units``, accel g, gyro deg/s, temp degC); raises
+        :class:`~ironcal.errors.OutputError` when the system refuses the write (and on every call after)."""
+        if self.failed is not None:
+            raise self.failed
         with_seq = r.seq is not None
-        if self._layout is None:
-            self._header(r, mag_units, with_seq, extra_comments)
+        header = self._header(r, mag_units, with_seq, extra_comments) if self._layout is None else b""
         if self._layout != (r.accel is not None, r.gyro is not None, r.temp is not None, with_seq):
             self.skipped += 1
             return
         values = [r.t, *r.mag, *(r.accel or ()), *(r.gyro or ()), *(() if r.temp is None else (r.temp,))]
         row = ",".join(f"{v:.9g}" for v in values) + f",{int(r.hofl)}" + (f",{r.seq}" if with_seq else "")
-        self._file.write(row + "\n")
-        self._file.flush()
+        try:
+            self._append(header + (row + "\n").encode("ascii"))
+        except BaseException:
+            if header:
+                self._layout = None
+            raise
         self.rows += 1
+        if self._tmp is not None:
+            self._publish()
         self._dirty = True
         self.sync_if_due()
 
@@ -167,17 +250,28 @@ class CsvSink:
             self.sync()
 
     def sync(self) -> None:
-        self._file.flush()
-        os.fsync(self._file.fileno())
+        """Hand the rows to the disk (fsync); a refusal is an OutputError, as a refused write is."""
+        if self.failed is not None or self._closed:
+            return
+        try:
+            os.fsync(self._fd)
+        except OSError as exc:
+            self.failed = write_error(exc, self.path, self._kept())
+            raise self.failed from None
         self._synced = time.monotonic()
         self._dirty = False
 
     def close(self) -> None:
-        """Sync and close; an empty recording (no sample arrived) is removed rather than left invalid."""
-        self.sync()
-        self._file.close()
-        if self.rows == 0:
-            self._written.unlink(missing_ok=True)
+        """Sync and close (again: nothing); a recording that never got a sample leaves no file. A failed
+        sync here is :attr:`failed` (the caller reports it), not raised."""
+        if self._closed:
+            return
+        with contextlib.suppress(OutputError):
+            self.sync()
+        self._closed = True
+        os.close(self._fd)
+        if self._tmp is not None:
+            remove(self._tmp)
 
 
 class CoverageTracker:
@@ -348,7 +442,10 @@ class Recorder:
     def _record(self, r: Reading, now: float) -> None:
         if r.calibrated:
             return  # counted by the decoder; a recording holds raw values only
-        self.sink.write(r, self.decoder.mag_units, self._device_comments)
+        try:
+            self.sink.write(r, self.decoder.mag_units, self._device_comments)
+        except OutputError:
+            return  # the sink has failed (a full disk): the run stops at the next pass, the file kept whole
         self.tracker.add(r.mag)
         self.status.recorded = self.sink.rows
         self._recent.append(now)
@@ -382,8 +479,10 @@ class Recorder:
 
     def _limit_reached(self, now: float) -> str | None:
         lim = self.limits
+        if self.sink.failed is not None:
+            return "the recording could not be written"
         if self.stop_requested:
-            return "interrupted (Ctrl-C)"
+            return "interrupted (a signal)"
         if lim.samples is not None and self.sink.rows >= lim.samples:
             return f"{lim.samples} samples recorded"
         if lim.duration_s is not None and now - self.status.started >= lim.duration_s:
@@ -412,7 +511,8 @@ class Recorder:
                     self.status.stopped_by = "the port was lost"
                     break
                 now = self.clock()
-                self.sink.sync_if_due()
+                with contextlib.suppress(OutputError):  # a failed sync stops the run at the next pass
+                    self.sink.sync_if_due()
                 self._check_format()
                 for item in self.decoder.feed(data, now):
                     if isinstance(item, Reading):

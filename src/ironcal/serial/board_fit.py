@@ -7,13 +7,14 @@ the fit at a limit. :func:`calibration_from_fit` turns the board's ``ICFIT`` int
 contents, with the |B| statistics of the samples received.
 """
 
+import contextlib
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from ironcal.calibration import Calibration, norm_stats
-from ironcal.errors import CalibrationError, InputError
+from ironcal.errors import CalibrationError, InputError, OutputError
 from ironcal.fit.merayo import fit_paper, paper_u
 from ironcal.serial import protocol as P
 from ironcal.serial.acquire import CoverageTracker, CsvSink, Limits, device_comments, hint_text
@@ -59,8 +60,11 @@ class BoardFit:
         self.samples.append(r.mag)
         self.tracker.add(r.mag)
         self.progress.received = len(self.samples)
-        if self.sink is not None:
-            self.sink.write(r, "uT", device_comments(self.hello))
+        if self.sink is not None and self.sink.failed is None:
+            try:
+                self.sink.write(r, "uT", device_comments(self.hello))
+            except OutputError:
+                pass  # a full disk: the fit stops at the next pass, the recording kept whole (sink.failed)
 
     def start(self) -> P.Hello:
         """Hello, raw mode, FITSTART, streaming; from the FITSTART acknowledgement on, samples are the fit's."""
@@ -92,8 +96,10 @@ class BoardFit:
 
     def _limit_reached(self, now: float) -> str | None:
         lim, p = self.limits, self.progress
+        if self.sink is not None and self.sink.failed is not None:
+            return "the recording could not be written"
         if self.stop_requested:
-            return "interrupted (Ctrl-C)"
+            return "interrupted (a signal)"
         if lim.samples is not None and p.received >= lim.samples:
             return f"{lim.samples} samples received"
         if lim.duration_s is not None and now - p.started >= lim.duration_s:
@@ -123,7 +129,8 @@ class BoardFit:
                 self._coverage()
                 next_coverage = now + COVERAGE_INTERVAL_S
             if self.sink is not None:
-                self.sink.sync_if_due()
+                with contextlib.suppress(OutputError):  # a failed sync stops the fit at the next pass
+                    self.sink.sync_if_due()
             if refresh is not None and now >= next_refresh:
                 refresh(self)
                 next_refresh = now + 0.25
