@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import importlib
 import re
+import signal
 import sys
 import traceback
 from typing import TextIO
@@ -54,11 +55,46 @@ def _command_module(argv: list[str]) -> str | None:
     return name if name in COMMANDS else None
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _signals_interrupt():
+    """SIGTERM and SIGHUP raise KeyboardInterrupt, as Ctrl-C does, while the block runs (in the main thread;
+    a signal ignored before, as under ``nohup``, stays ignored): every ``finally`` runs and the temporary
+    files go. The previous handlers come back afterwards, so an in-process caller keeps its own."""
+    previous = {}
+    try:
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            if signal.getsignal(sig) is signal.SIG_DFL:
+                previous[sig] = signal.signal(sig, _interrupt)
+    except ValueError:  # not the main thread: signals are the main thread's business
+        pass
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
 def main(argv: list[str] | None = None, out: TextIO | None = None, err: TextIO | None = None) -> int:
-    """Run ``ironcal`` with ``argv``; return the exit code. Streams are injectable for tests."""
-    out = out or sys.stdout
+    """Run ``ironcal`` with ``argv``; return the exit code. Streams are injectable for tests.
+
+    Ctrl-C, SIGTERM and SIGHUP at any moment (importing a command's modules too) exit with
+    :data:`ExitCode.INTERRUPTED` and one line; the recording commands treat them as a stop instead
+    (:func:`ironcal.serial.acquire.stop_on_signals`).
+    """
     err = err or sys.stderr
-    argv = sys.argv[1:] if argv is None else argv
+    try:
+        with _signals_interrupt():
+            return _main(sys.argv[1:] if argv is None else argv, out or sys.stdout, err)
+    except KeyboardInterrupt:
+        print("ironcal: interrupted", file=err)
+        return ExitCode.INTERRUPTED
+
+
+def _main(argv: list[str], out: TextIO, err: TextIO) -> int:
     parser = build_parser(only=_command_module(argv))
     try:
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
@@ -78,9 +114,6 @@ def main(argv: list[str] | None = None, out: TextIO | None = None, err: TextIO |
         if hint:
             print(f"  hint: {hint}", file=err)
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("ironcal: interrupted", file=err)
-        return ExitCode.INTERRUPTED
     except BrokenPipeError:  # the reader went away (`ironcal fit x.csv --json | head`): not an error
         return ExitCode.OK
     except Exception:  # a bug: say so plainly, keep the details for --debug
