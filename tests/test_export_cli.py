@@ -1,6 +1,8 @@
 """``ironcal export`` on the command line: output to a file or the terminal, and every bad input a one-line
 error with exit code 2, a hint, and nothing written."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -75,10 +77,14 @@ def test_values_outside_the_targets_range(tmp_path, run_cli):
 
 def test_non_finite_numbers(tmp_path, run_cli):
     huge = tmp_path / "huge.json"
-    make_cal([1e308, 0, 0], np.eye(3), 40.0).save(huge)  # finite in µT, infinite in mGauss
+    huge.write_text(json.dumps(make_cal([1e308, 0, 0], np.eye(3), 40.0).to_dict()))  # save() refuses it
+    # refused when read: |B| of a reading within the sensor's range would not be finite (issue 16)
     r = run_cli("export", huge, "--to", "ardupilot", "-o", tmp_path / "x.param")
-    assert_refused(r, "not a finite number")
-    assert_refused(run_cli("export", huge, "--to", "motioncal", "-o", tmp_path / "x.bin"), "float32")
+    assert_refused(r, "non-finite field")
+    assert_refused(run_cli("export", huge, "--to", "motioncal", "-o", tmp_path / "x.bin"), "non-finite field")
+    beyond_float32 = tmp_path / "f32.json"
+    make_cal([1e39, 0, 0], np.eye(3), 40.0).save(beyond_float32)  # a float64 holds it, a float32 does not
+    assert_refused(run_cli("export", beyond_float32, "--to", "motioncal", "-o", tmp_path / "x.bin"), "float32")
     assert not list(tmp_path.glob("x.*"))
 
 

@@ -31,7 +31,9 @@ import numpy as np
 
 from ironcal import __version__
 from ironcal.atomic import atomic_write, check_output_path
-from ironcal.errors import InputError
+from ironcal.calibration_schema import MAX_COUNT, check_optional
+from ironcal.errors import CalibrationError, InputError
+from ironcal.fit.extreme import SENSOR_REACH_UT
 from ironcal.units import convert_mag, mag_unit
 
 FORMAT = "ironcal-calibration"
@@ -169,12 +171,35 @@ class Calibration:
         doc.setdefault("ironcal_version", __version__)
         return doc
 
+    def checked(self, where: str | None = None) -> str:
+        """The calibration file's text, after the checks of :meth:`from_dict` (the ones a file read back
+        gets); raises :class:`CalibrationError` when the calibration is not one (a value not finite, a
+        singular matrix: a numerical failure of whatever made it), so that none is ever written or returned."""
+        try:
+            text = json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n"
+            Calibration.from_dict(json.loads(text), where=where or "the calibration")
+        except (ValueError, TypeError) as exc:
+            reason = "a value is not a finite number" if isinstance(exc, ValueError) else str(exc)
+            raise CalibrationError(
+                f"the result is not a valid calibration: {reason}",
+                where=where,
+                hint="the samples are probably far outside a magnetometer's range: check the recording",
+            ) from None
+        except InputError as exc:
+            raise CalibrationError(
+                f"the result is not a valid calibration: {exc.message}",
+                where=where,
+                hint="the samples are probably far outside a magnetometer's range: check the recording",
+            ) from None
+        return text
+
     def save(self, path: str | os.PathLike, *, force: bool = False, inputs: tuple = ()) -> None:
-        """Write the calibration file atomically; refuses an existing file unless ``force``."""
+        """Write the calibration file atomically; refuses an existing file unless ``force``, and a calibration
+        that would not read back (:meth:`checked`: nothing is written then)."""
         out = check_output_path(path, force=force, inputs=inputs)
+        text = self.checked(str(out))
         with atomic_write(out) as f:
-            json.dump(self.to_dict(), f, indent=2, allow_nan=False)
-            f.write("\n")
+            f.write(text)
 
     @classmethod
     def from_dict(cls, doc: dict, where: str = "<calibration>") -> "Calibration":
@@ -212,10 +237,14 @@ class Calibration:
         norm = doc["field_norm"]
         if not _finite_number(norm) or norm <= 0:
             raise InputError('"field_norm" must be a positive number', where=where)
-        if not _is_int(doc["n_samples"]) or doc["n_samples"] < 0:
+        if not _is_int(doc["n_samples"]) or not 0 <= doc["n_samples"] < MAX_COUNT:
             raise InputError('"n_samples" must be a whole number', where=where)
         if not isinstance(doc["residuals"], dict):
             raise InputError('"residuals" must be an object', where=where)
+        if not isinstance(doc["method"], str):
+            raise InputError('"method" must be a text such as "auto"', where=where)
+        check_optional(doc, where)
+        _check_reach(offset, matrix, units["input"], where)
         return cls(
             offset=offset,
             matrix=matrix,
@@ -242,7 +271,37 @@ class Calibration:
             raise InputError("not a UTF-8 text file", where=str(p)) from None
         except RecursionError:
             raise InputError("not a calibration: nested too deeply", where=str(p)) from None
+        except ValueError:  # an integer of more digits than Python converts (4300)
+            raise InputError(
+                "not a calibration: a number has thousands of digits",
+                where=str(p),
+                hint="repair the file, or fit the recording again",
+            ) from None
+        except OSError as exc:
+            raise InputError(f"cannot read the file: {exc.strerror}", where=str(p)) from None
         return cls.from_dict(doc, where=str(p))
+
+
+#: Readings in counts a calibration must turn into finite values: a 20-bit ADC's (in physical units, the
+#: widest magnetometer's range, :data:`ironcal.fit.extreme.SENSOR_REACH_UT`).
+SENSOR_REACH_COUNTS = 2.0**20
+
+
+def _check_reach(offset: np.ndarray, matrix: np.ndarray, input_units: str, where: str) -> None:
+    """Refuse a calibration that gives a non-finite field for some reading within a sensor's range: the map is
+    affine, so the largest output over the box of readings is at one of its corners."""
+    reach = SENSOR_REACH_COUNTS if input_units == "counts" else float(convert_mag(SENSOR_REACH_UT, "uT", input_units))
+    corners = reach * np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = (corners - offset) @ matrix.T
+        finite = np.all(np.isfinite(out)) and np.all(np.isfinite(np.linalg.norm(out, axis=1)))
+    if not finite:
+        raise InputError(
+            f'"matrix" and "offset" give a non-finite field for readings within a sensor\'s range (±{reach:g} '
+            f"{input_units})",
+            where=where,
+            hint="the values are far beyond any magnetometer's: repair the file or fit the recording again",
+        )
 
 
 def _finite_number(value) -> bool:

@@ -1,0 +1,106 @@
+"""Samples no magnetometer gives, left out before any fit: beyond a sensor's range, or far beyond the rest.
+
+A reading of 1e308, or 1e50, among samples of tens of µT is a corrupted line or a logger's placeholder,
+not the field: kept, it makes every fit fail (a singular system, "all samples lie in one plane") or,
+worse, succeed wrongly. :func:`extreme_samples` finds them with a robust rule, independent of where the
+hard iron puts the ellipsoid:
+
+- the centre m is the median of each axis (of at most :data:`MEDIAN_SAMPLES` evenly spaced samples);
+- the spread s is the median distance |v − m|, at least :data:`MIN_SPREAD_FRACTION` of the median |v|
+  (a still sensor whose samples are mostly one value);
+- a sample further than :data:`FAR_FACTOR` · s from m is left out, and so is one with a component beyond
+  :data:`SENSOR_REACH_UT` when the units are physical.
+
+On a sphere of radius R the samples lie within 2R of m however the sensor was turned (a full sphere: about
+R; a cap or an arc: less), and their median distance is a good part of R, so the rule leaves out only what
+lies an order of magnitude beyond: spikes of a few R (a magnet passing by) are the robust fit's to judge.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ironcal.errors import mention
+
+#: The widest magnetometer ironcal knows: the AK8963's full scale (4912 µT) at its largest sensitivity
+#: adjustment (ASA 255: ×1.5). A component beyond it is no reading of a supported sensor.
+SENSOR_REACH_UT = 4912.0 * 1.5
+#: Distances from the median beyond this many times the median distance are not readings of the field.
+FAR_FACTOR = 10.0
+#: The median distance is taken as at least this fraction of the median |v|.
+MIN_SPREAD_FRACTION = 0.01
+#: The medians are taken over at most this many evenly spaced samples (O(N) for the distances only).
+MEDIAN_SAMPLES = 20_000
+#: Rows named in the warning at most.
+LISTED = 5
+
+
+@dataclass(frozen=True)
+class Extreme:
+    """The samples left out: ``mask`` (N,) True for each; ``limit`` the distance from the median ``centre``
+    (3,) beyond which a sample is left out, and ``reach`` the largest component accepted (None: no physical
+    range, the units are counts), all in the samples' ``units``."""
+
+    mask: np.ndarray
+    centre: np.ndarray
+    limit: float
+    reach: float | None
+    units: str
+
+    @property
+    def count(self) -> int:
+        return int(self.mask.sum())
+
+    def warning(self, line_numbers: np.ndarray | None = None) -> str:
+        """The sentence for the calibration's warnings: how many, which, why, what to do."""
+        rows = np.flatnonzero(self.mask)[:LISTED]
+        many = self.count != 1
+        where = (
+            f"line{'s' if many else ''} {', '.join(str(int(line_numbers[r])) for r in rows)}"
+            if line_numbers is not None
+            else f"row{'s' if many else ''} {', '.join(str(int(r)) for r in rows)} (0-based)"
+        )
+        beyond = f", or beyond a magnetometer's range of ±{self.reach:g} {self.units}" if self.reach is not None else ""
+        return (
+            f"{self.count} sample{'s' if many else ''} {'lie' if many else 'lies'} far outside the others (more "
+            f"than {self.limit:.4g} {self.units} from their median, {FAR_FACTOR:g} times the median distance"
+            f"{beyond}) and {'were' if many else 'was'} left out before the fit ({where}"
+            f"{', ...' if self.count > LISTED else ''}): corrupted lines or a logger's placeholders; check the "
+            f"recording and its units ({mention('mag_units')})"
+        )
+
+
+def extreme_samples(mag: np.ndarray, units: str, exclude: np.ndarray | None = None) -> Extreme:
+    """The samples of ``mag`` (N, 3, in ``units``) that no magnetometer reading can be (see the module),
+    among those not in ``exclude`` (N,) (samples left out already, flagged as overflowed)."""
+    from ironcal.units import MAG_UNITS_UT
+
+    mag = np.asarray(mag, dtype=float)
+    n = len(mag)
+    kept = mag if exclude is None else mag[~np.asarray(exclude, dtype=bool)]
+    if len(kept) == 0:
+        return Extreme(np.zeros(n, dtype=bool), np.zeros(3), np.inf, None, units)
+    sub = kept[:: max(1, len(kept) // MEDIAN_SAMPLES)]
+    with np.errstate(over="ignore", invalid="ignore"):
+        centre = np.median(sub, axis=0)
+        spread = float(np.median(np.linalg.norm(sub - centre, axis=1)))
+        size = float(np.median(np.linalg.norm(sub, axis=1)))
+        spread = max(spread, MIN_SPREAD_FRACTION * size)
+        limit = FAR_FACTOR * spread
+        d = mag - centre
+        far = np.einsum("ij,ij->i", d, d) > limit * limit if spread > 0 and np.isfinite(limit) else np.zeros(n, bool)
+    per_ut = MAG_UNITS_UT.get(units)
+    reach = SENSOR_REACH_UT / per_ut if per_ut else None
+    if reach is not None:
+        far |= np.abs(mag).max(axis=1) > reach
+    if exclude is not None:
+        far &= ~np.asarray(exclude, dtype=bool)
+    return Extreme(far, centre, limit, reach, units)
+
+
+def usable_samples(mag: np.ndarray, units: str, overflow: np.ndarray | None) -> tuple[np.ndarray, Extreme]:
+    """The samples a fit may use (N,) (not flagged as overflowed, not extreme) and the extreme ones (of those
+    not flagged)."""
+    extreme = extreme_samples(mag, units, overflow)
+    usable = ~extreme.mask if overflow is None else ~extreme.mask & ~np.asarray(overflow, dtype=bool)
+    return usable, extreme
