@@ -23,6 +23,7 @@ import numpy as np
 
 from ironcal.calibration import Calibration
 from ironcal.errors import CalibrationError, InputError
+from ironcal.fit.failures import numerical_failures
 
 AXES = "xyz"
 #: Named axis maps. mpu9250: the AK8963 inside an MPU-9250/MPU-9255 relative to its accelerometer and
@@ -431,16 +432,19 @@ def dip_statistics(mag: np.ndarray, accel: np.ndarray, use: np.ndarray) -> DipSt
 
     The one dip-angle spread of ironcal: ``fit`` checks it, ``heading`` and ``report`` print it.
     """
-    use = np.asarray(use, dtype=bool) & (np.linalg.norm(accel, axis=1) > 0) & (np.linalg.norm(mag, axis=1) > 0)
-    if use.sum() < MIN_STATIC_SAMPLES:
+    use = np.asarray(use, dtype=bool)
+    mag, accel = np.asarray(mag)[use], np.asarray(accel)[use]  # only these: the others may be extreme samples
+    keep = (np.linalg.norm(accel, axis=1) > 0) & (np.linalg.norm(mag, axis=1) > 0)
+    if keep.sum() < MIN_STATIC_SAMPLES:
         return None
-    dips = dip_angles_deg(np.asarray(mag)[use], np.asarray(accel)[use])
-    return DipStatistics(float(dips.mean()), float(dips.std()), int(use.sum()))
+    dips = dip_angles_deg(mag[keep], accel[keep])
+    return DipStatistics(float(dips.mean()), float(dips.std()), int(keep.sum()))
 
 
 # ---------------------------------------------------------------- detecting the map of a recording
 
 
+@numerical_failures
 def detect_axis_map_in(
     mag: np.ndarray,
     accel: np.ndarray,
@@ -485,7 +489,9 @@ def detect_axes(
             hint="name them in the header, or name the columns of a file without a header ({param:columns}), "
             "or give the accelerometer samples of the same run ({param:accel})",
         )
-    usable = np.ones(len(rec), dtype=bool) if rec.overflow is None else ~rec.overflow
+    from ironcal.fit.extreme import usable_samples
+
+    usable, _ = usable_samples(rec.mag, rec.mag_units, rec.overflow)
     return detect_axis_map_in(
         rec.mag, rec.accel, usable=usable, gyro_dps=rec.gyro_dps(), inclination_deg=inclination_deg
     )

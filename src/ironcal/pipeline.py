@@ -33,6 +33,8 @@ from ironcal.coverage import calibration_coverage
 from ironcal.errors import CalibrationError, InputError, mention
 from ironcal.fit.auto import fit_auto
 from ironcal.fit.choices import ACCEL_MODELS, ALIGNMENTS, METHODS, MODELS, NOISE_MODELS, ROBUST_LOSSES, SOLVERS, WEIGHTS
+from ironcal.fit.extreme import Extreme, usable_samples
+from ironcal.fit.failures import numerical_failures
 from ironcal.fit.merayo import fit_paper, paper_u
 from ironcal.geomag import DateLike, FieldElements, Place, field_at
 from ironcal.recording import Recording
@@ -173,6 +175,7 @@ def _checked(make, param: str) -> Recording:
         raise InputError(str(exc), param=param) from None
 
 
+@numerical_failures
 def calibrate(
     data,
     *,
@@ -195,7 +198,7 @@ def calibrate(
     options.validate()
     rec = as_recording(data, mag_units=mag_units, accel=accel)
     field = local_field(options)
-    usable = np.ones(len(rec), dtype=bool) if rec.overflow is None else ~rec.overflow
+    usable, extreme = usable_samples(rec.mag, rec.mag_units, rec.overflow)
     raw_accel = rec.accel if options.use_accel or options.align or options.accel_cal else None
     if (options.align or options.accel_cal) and raw_accel is None:
         raise InputError(
@@ -217,6 +220,7 @@ def calibrate(
         inclination_deg=field.inclination_deg,
         axis_map=axis_map,
         accel_present=rec.accel is not None,
+        extreme=extreme,
     )
     if field.elements is not None:
         cal.extra["field"] = {
@@ -228,7 +232,7 @@ def calibrate(
     if axis_map is not None:
         cal = frames.with_axis_map(cal, axis_map)
     if accel is None:
-        return _final_checks(_with_notes(cal, notes), rec, usable)
+        return _checked_result(_final_checks(_with_notes(cal, notes), rec, usable), rec)
     if accel_cal is not None:
         cal = frames.with_accel_calibration(cal, options.accel_cal, *accel_cal)
     gyro = rec.gyro_dps()
@@ -241,6 +245,12 @@ def calibrate(
         cal = frames.with_alignment(cal, alignment)
     cal = _final_checks(_with_notes(cal, notes), rec, usable)
     _dip_check(cal, rec.mag, accel, static, axes_given=options.axes is not None)
+    return _checked_result(cal, rec)
+
+
+def _checked_result(cal: Calibration, rec: Recording) -> Calibration:
+    """``cal`` after the checks a calibration file gets when read: a numerical failure is a CalibrationError."""
+    cal.checked(rec.source)
     return cal
 
 
@@ -356,6 +366,7 @@ def fit_recording(
     inclination_deg: float | None,
     axis_map: np.ndarray | None = None,
     accel_present: bool = False,
+    extreme: Extreme | None = None,
 ) -> Calibration:
     """Step 3: fit ``rec.mag`` with ``options`` and scale it to ``field_ut`` (µT) when known.
 
@@ -363,11 +374,16 @@ def fit_recording(
     feeds its dip residual and the heading figure of the uncertainty. Samples flagged as overflowed
     are left out. With ``field_ut`` the output is in µT and its sphere has that radius; without it,
     the output stays in the input units and the radius is the fitted ellipsoid's equal-volume radius.
+    Samples no magnetometer gives (``extreme``, found here when not given: :mod:`ironcal.fit.extreme`) are
+    left out too, counted in ``"n_rejected"``, listed among the ``"outliers"`` and named in a warning.
     """
-    usable = np.ones(len(rec), dtype=bool) if rec.overflow is None else ~rec.overflow
+    if extreme is None:
+        usable, extreme = usable_samples(rec.mag, rec.mag_units, rec.overflow)
+    else:
+        usable = ~extreme.mask if rec.overflow is None else ~extreme.mask & ~rec.overflow
     mag = rec.mag if usable.all() else rec.mag[usable]
     if options.method == "paper":
-        return _paper(rec, mag, usable, field_ut, options.solver)
+        return _with_extreme(_paper(rec, mag, usable, field_ut, options.solver), rec, extreme)
     sin_incl = None if inclination_deg is None else math.sin(math.radians(inclination_deg))
     accel = rec.accel[usable] if rec.accel is not None else None
     try:
@@ -430,7 +446,7 @@ def fit_recording(
             },
             "field": {"source": field_source, "norm": field_norm, "units": output_units},
             "n_rejected": {
-                "overflow": int((~usable).sum()),
+                "overflow": 0 if rec.overflow is None else int(rec.overflow.sum()),
                 **({"outliers": int(len(mag) - result.n_used)} if len(mag) > result.n_used else {}),
             },
             **(
@@ -454,6 +470,20 @@ def fit_recording(
         "before": length_stats(mag, rec.mag_units),
         "after": length_stats(mag, output_units, cal.offset, cal.matrix),
     }
+    return _with_extreme(cal, rec, extreme)
+
+
+def _with_extreme(cal: Calibration, rec: Recording, extreme: Extreme) -> Calibration:
+    """Record the extreme samples left out: their count, their rows among the outliers, a warning."""
+    if not extreme.count:
+        return cal
+    cal.extra.setdefault("n_rejected", {})["extreme"] = extreme.count
+    listed = cal.extra.get("outliers", {}).get("indices", [])
+    cal.extra["outliers"] = {
+        "indices": sorted({*listed, *np.flatnonzero(extreme.mask).tolist()}),
+        "meaning": "0-based rows of the recording left out as gross outliers or extreme samples",
+    }
+    cal.extra["warnings"] = [*cal.extra.get("warnings", []), extreme.warning(rec.line_numbers)]
     return cal
 
 
@@ -508,7 +538,7 @@ def _paper(rec: Recording, mag: np.ndarray, usable: np.ndarray, field_ut, solver
                 "radii_units": rec.mag_units,
             },
             "field": {"source": field_source, "norm": field_norm, "units": output_units},
-            "n_rejected": {"overflow": int((~usable).sum())},
+            "n_rejected": {"overflow": 0 if rec.overflow is None else int(rec.overflow.sum())},
             "frame": "the paper's Cholesky frame (eq. 9): calibrated x along raw x, y in the raw x-y plane, "
             "a rotation away from the sensor's axes (ERRATA item 7)",
             "source": {"file": rec.source, "n_rows": len(rec)},

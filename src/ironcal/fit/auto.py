@@ -32,6 +32,7 @@ import numpy as np
 from ironcal.errors import CalibrationError, mention
 from ironcal.fit import observability, quality, uncertainty
 from ironcal.fit.crb import crb
+from ironcal.fit.failures import numerical_failures
 from ironcal.fit.li_griffiths import fit_li_griffiths
 from ironcal.fit.limits import MIN_SAMPLES
 from ironcal.fit.ml import SUBSET_MIN, SUBSET_SIZE, Gravity, MLFit, calibrated_jacobian, fit_ml
@@ -138,6 +139,7 @@ def _refit(mag, model, start: MLFit, weights, opts, gravity, warm: bool = False)
     return fit_ml(mag, model, start.centre, _ellipsoid_a(start), weights=weights, gravity=gravity, warm=warm, **opts)
 
 
+@numerical_failures
 def fit_auto(
     mag: np.ndarray,
     *,

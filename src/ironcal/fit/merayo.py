@@ -17,6 +17,7 @@ import numpy as np
 
 from ironcal.errors import CalibrationError
 from ironcal.fit.choices import SOLVERS
+from ironcal.fit.failures import numerical_failures
 from ironcal.fit.limits import MAX_SCATTER, MIN_SAMPLES
 from ironcal.fit.quadric import Ellipsoid, Normalisation, ellipsoid_from_quadric, stream_r, stream_scatter
 
@@ -28,6 +29,7 @@ NEAR_PLANAR_RATIO = 0.02
 RANK_TOLERANCE = 1e-10
 
 
+@numerical_failures
 def fit_paper(mag: np.ndarray, solver: str = "svd") -> Ellipsoid:
     """Fit the paper's ellipsoid to samples ``mag`` (N, 3), any units; returns it in those units.
 
