@@ -232,6 +232,7 @@ def write_headings(
     magnetic_heading_deg, true_heading_deg with a declination, dip_deg), atomically; comment lines say
     the frame and where the declination came from."""
     from ironcal.atomic import atomic_write, check_output_path
+    from ironcal.csv_write import check_finite, write_table
 
     output = check_output_path(path, force=force, inputs=inputs)
     h = result.headings
@@ -242,6 +243,8 @@ def write_headings(
         columns.append(h.true_deg)
     names.append("dip_deg")
     columns.append(h.dip_deg)
+    table = np.column_stack(columns)
+    check_finite(table, str(output), "a heading", missing=rec.overflow)  # overflowed samples: nan, no heading
     with atomic_write(output) as f:
         f.write(
             f"# ironcal heading of {rec.source} with {cal_source or 'a calibration'}"
@@ -258,4 +261,4 @@ def write_headings(
             else "# declination: not given, no true heading\n"
         )
         f.write(",".join(names) + "\n")
-        np.savetxt(f, np.column_stack(columns), fmt="%.6f", delimiter=",")
+        write_table(f, table, fmt="%.6f", delimiter=",")

@@ -35,7 +35,7 @@ import numpy as np
 
 from ironcal import csv_region
 from ironcal.atomic import atomic_write, check_output_path
-from ironcal.csv_write import write_table
+from ironcal.csv_write import check_finite, write_table
 from ironcal.errors import InputError, mention
 from ironcal.units import ACCEL_UNITS_G, GYRO_UNITS_DPS, accel_unit, gyro_unit, mag_unit
 
@@ -707,13 +707,16 @@ def recording_table(rec: Recording) -> np.ndarray:
 
 
 def write_recording(path: str | os.PathLike, rec: Recording, *, force: bool = False, inputs: tuple = ()) -> None:
-    """Write ``rec`` as CSV (header, units comment, ``%.9g`` values) atomically."""
+    """Write ``rec`` as CSV (header, units comment, ``%.9g`` values) atomically; a value that is not finite
+    (a calculation that overflowed) is refused with :class:`~ironcal.errors.CalibrationError`, nothing written."""
     out = check_output_path(path, force=force, inputs=inputs)
     names, units = csv_header(rec)
+    table = recording_table(rec)
+    check_finite(table, str(out), "a value of the recording")
     with atomic_write(out) as f:
         axes = f"# axis map: {rec.axis_map}\n" if rec.axis_map else ""
         f.write(f"# ironcal recording from {rec.source}\n{axes}{units}\n{','.join(names)}\n")
-        write_table(f, recording_table(rec), fmt="%.9g", delimiter=",")
+        write_table(f, table, fmt="%.9g", delimiter=",")
 
 
 def read_accelerometer(path: str | os.PathLike, rows: int, *, accel_units: str | None = None) -> np.ndarray:
