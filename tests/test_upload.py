@@ -101,3 +101,23 @@ def test_a_device_that_stores_something_else_is_caught(tmp_path):
         err = io.StringIO()
         assert main(["upload", cal, "--port", dev.path], out=io.StringIO(), err=err) == 2
     assert "stored a different calibration: offset[0] sent" in err.getvalue()
+
+
+def test_a_calibration_the_board_cannot_apply_is_refused_before_it_is_sent(tmp_path):
+    # issue 16: finite float32 rows of 3e38 overflow in the board's products; the host refused nothing, the
+    # firmware converted NaN to an integer and device-sim died. Now the host applies the board's own rule first.
+    with DeviceThread(seed=7, stopped=False) as dev:
+        cal = save_cal(tmp_path / "huge.json", [0, 0, 0], [[3e38, 1e38, 0], [0, 3e38, 2e38], [1e38, 0, 3e38]], 40.4)
+        out, err = io.StringIO(), io.StringIO()
+        code = main(["upload", cal, "--port", dev.path], out=out, err=err)
+        state = dev.device.state
+    lines = err.getvalue().splitlines()
+    assert code == 2 and len(lines) == 2 and "cannot apply this calibration" in lines[0] and "RANGE" in lines[0]
+    assert state.calibration is None and state.mode == "RAW"
+
+
+def test_a_matrix_that_float32_rounds_to_zero_is_refused_not_warned(tmp_path):
+    cal = save_cal(tmp_path / "tiny.json", [0, 0, 0], np.eye(3) * 1e-50, 40.4)
+    err = io.StringIO()
+    assert main(["upload", cal, "--port", "/dev/nonexistent"], out=io.StringIO(), err=err) == 2
+    assert "underflows a float32" in err.getvalue() and "Traceback" not in err.getvalue()

@@ -40,8 +40,10 @@ class Identity:
     reset: str = "POR"
 
 
-def cal_applicable(identity: Identity, values) -> bool:
-    """True when the board can apply the calibration ``values`` (13 floats) for every reading its sensor can give:
+def cal_applicable(identity: "Identity | P.Hello", values) -> bool:
+    """True when the board can apply the calibration ``values`` (13 floats) for every reading its sensor can give
+    (``identity`` a board's, or its hello: the ASA bytes and the LSB are what counts; the host checks an upload
+    with it, :func:`ironcal.serial.upload.check_applicable`):
     every int16 count of each axis gives a finite float32 w = matrix (v - offset) in nT. The firmware's
     ``device_cal_applicable``, in the same float64 arithmetic; ``ICSETCAL`` is refused with RANGE otherwise."""
     lsb_pT = round(identity.mag_lsb_nT * 1000)

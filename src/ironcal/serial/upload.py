@@ -37,11 +37,40 @@ def device_values(cal: Calibration, where: str) -> tuple[float, ...]:
     values = np.concatenate(
         [np.asarray(cal.offset) * s_in, (np.asarray(cal.matrix) * s_out / s_in).ravel(), [cal.field_norm * s_out]]
     )
-    with np.errstate(over="ignore"):
+    with np.errstate(over="ignore", under="ignore"):
         single = values.astype(np.float32)
     if not np.all(np.isfinite(single)):
         raise InputError("a calibration value does not fit in a float32", where=where)
+    matrix, matrix32 = values[3:12], single[3:12].astype(float)
+    if not np.abs(matrix32 - matrix).max() <= FLOAT32_MATRIX_TOLERANCE * np.abs(matrix).max() or not single[12] > 0:
+        raise InputError(
+            "the calibration's matrix (or field_norm) underflows a float32, the board's number: its values "
+            f"(largest {np.abs(matrix).max():.3g} uT/uT) would be stored as zeros or a few digits",
+            where=where,
+            hint="the values are far from a magnetometer's (about 1 uT/uT): check the calibration's units, or fit "
+            "a recording of this board again",
+        )
     return tuple(float(v) for v in single)
+
+
+#: The board's float32 matrix must hold the calibration's to this fraction of its largest value (float32's
+#: rounding is 6e-8 of each value; a value that underflows keeps far less).
+FLOAT32_MATRIX_TOLERANCE = 1e-6
+
+
+def check_applicable(hello: P.Hello, values: tuple[float, ...], where: str) -> None:
+    """Refuse ``values`` (13 float32) that the board of ``hello`` cannot apply to every reading its sensor can
+    give, by the board's own rule (:func:`ironcal.board_sim.device.cal_applicable`, the firmware's
+    ``device_cal_applicable``): the board would answer ``ICERR,SETCAL,RANGE``."""
+    from ironcal.board_sim.device import cal_applicable
+
+    if not cal_applicable(hello, values):
+        raise InputError(
+            f"the board cannot apply this calibration: a reading within its {hello.sensor}'s range would come out "
+            "non-finite in its float32 arithmetic (the board would refuse it: ICERR SETCAL RANGE)",
+            where=where,
+            hint="its values are far beyond a magnetometer's: fit a recording of this board again",
+        )
 
 
 class Conversation:
@@ -123,8 +152,10 @@ def answers(context: str):
 
 def upload(conv: Conversation, values: tuple[float, ...], stream_calibrated: bool) -> P.Hello:
     """Store ``values`` (13 float32) on the device, verify the read-back bit for bit, optionally switch it
-    to calibrated output; returns the device's hello. Raises :class:`InputError` on any disagreement."""
+    to calibrated output; returns the device's hello. Raises :class:`InputError` on any disagreement, and
+    before anything is stored for a calibration the board cannot apply (:func:`check_applicable`)."""
     hello = conv.ask(P.Command("HELLO"), lambda m: isinstance(m, P.Hello))
+    check_applicable(hello, values, conv.where)
     answer = conv.ask(P.Calibration13(values), answers("SETCAL"))
     if isinstance(answer, P.DeviceError):
         raise InputError(
@@ -132,6 +163,8 @@ def upload(conv: Conversation, values: tuple[float, ...], stream_calibrated: boo
             where=conv.where,
             hint={
                 "ARG": "a value was not finite or field_norm not positive",
+                "RANGE": "some reading of its sensor would come out non-finite: the values are far beyond a "
+                "magnetometer's",
                 "FLASH": "the board could not write its flash; it keeps the previous calibration",
             }.get(answer.code),
         )
