@@ -64,7 +64,7 @@ class BoardFit:
             try:
                 self.sink.write(r, "uT", device_comments(self.hello))
             except OutputError:
-                pass  # a full disk: the fit stops at the next pass, the recording kept whole (sink.failed)
+                pass  # a full disk: the recording stops, whole (sink.failed, reported at the end); the fit goes on
 
     def start(self) -> P.Hello:
         """Hello, raw mode, FITSTART, streaming; from the FITSTART acknowledgement on, samples are the fit's."""
@@ -96,8 +96,6 @@ class BoardFit:
 
     def _limit_reached(self, now: float) -> str | None:
         lim, p = self.limits, self.progress
-        if self.sink is not None and self.sink.failed is not None:
-            return "the recording could not be written"
         if self.stop_requested:
             return "interrupted (a signal)"
         if lim.samples is not None and p.received >= lim.samples:
@@ -129,7 +127,7 @@ class BoardFit:
                 self._coverage()
                 next_coverage = now + COVERAGE_INTERVAL_S
             if self.sink is not None:
-                with contextlib.suppress(OutputError):  # a failed sync stops the fit at the next pass
+                with contextlib.suppress(OutputError):  # a failed sync stops the recording (sink.failed)
                     self.sink.sync_if_due()
             if refresh is not None and now >= next_refresh:
                 refresh(self)
