@@ -13,6 +13,7 @@ import re
 import signal
 import sys
 import traceback
+import warnings
 from typing import TextIO
 
 from ironcal import __version__
@@ -105,7 +106,10 @@ def _main(argv: list[str], out: TextIO, err: TextIO) -> int:
         parser.print_help(out)
         return ExitCode.BAD_INPUT
     try:
-        return int(args.run(args, out))
+        with warnings.catch_warnings():
+            if not args.debug:  # numpy's "overflow encountered in ...": every result is checked before it is written
+                warnings.simplefilter("ignore", RuntimeWarning)
+            return int(args.run(args, out))
     except IroncalError as exc:
         if args.debug:
             traceback.print_exc(file=err)

@@ -491,7 +491,7 @@ def detect_axes(
         )
     from ironcal.fit.extreme import usable_samples
 
-    usable, _ = usable_samples(rec.mag, rec.mag_units, rec.overflow)
+    usable, _ = usable_samples(rec.mag, rec.mag_units, rec.overflow, rec.source)
     return detect_axis_map_in(
         rec.mag, rec.accel, usable=usable, gyro_dps=rec.gyro_dps(), inclination_deg=inclination_deg
     )

@@ -24,6 +24,7 @@ import numpy as np
 from ironcal import frames
 from ironcal.calibration import Calibration
 from ironcal.errors import InputError
+from ironcal.fit.extreme import extreme_samples
 from ironcal.geomag import DateLike, Place, field_at
 from ironcal.recording import Recording
 
@@ -93,6 +94,7 @@ class HeadingResult:
     dip: frames.DipStatistics | None
     n_overflow: int
     warnings: list[str] = field(default_factory=list)
+    no_heading: np.ndarray | None = None  # (N,) the samples whose heading is NaN: overflowed or extreme
 
 
 def headings(
@@ -132,11 +134,15 @@ def headings(
         mag = mag @ axis_map.T
     result = tilt_compensated(mag, force, declination)
     overflow = np.zeros(len(rec), dtype=bool) if rec.overflow is None else rec.overflow
+    extreme = extreme_samples(rec.mag, rec.mag_units, overflow, rec.source)  # no reading of a magnetometer
+    unusable = overflow | extreme.mask
     for values in (result.magnetic_deg, result.true_deg, result.dip_deg):
         if values is not None:
-            values[overflow] = np.nan  # an overflowed magnetometer sample has no field direction
-    dip = frames.dip_statistics(mag, force, frames.quasi_static(force, rec.gyro_dps()) & ~overflow)
+            values[unusable] = np.nan  # an overflowed (or extreme) magnetometer sample has no field direction
+    dip = frames.dip_statistics(mag, force, frames.quasi_static(force, rec.gyro_dps()) & ~unusable)
     warnings = _warnings(cal, result, dip)
+    if extreme.count:
+        warnings.append(extreme.warning(rec.line_numbers, "the headings (none is given)"))
     return HeadingResult(
         headings=result,
         declination_deg=declination,
@@ -145,6 +151,7 @@ def headings(
         dip=dip,
         n_overflow=int(overflow.sum()),
         warnings=warnings,
+        no_heading=unusable,
     )
 
 
@@ -155,8 +162,21 @@ def _with_accel(rec: Recording, accel: np.ndarray) -> Recording:
 
 
 def _check_accel(rec: Recording) -> None:
-    """Refuse rows with no specific force: they have no vertical, and would read as level (roll 180, pitch 0)."""
-    zero = np.flatnonzero(~(np.linalg.norm(rec.accel, axis=1) > 0))
+    """Refuse rows with no specific force: they have no vertical, and would read as level (roll 180, pitch 0);
+    and rows whose |specific force| is not even a finite number (no accelerometer reads 1e200 g)."""
+    with np.errstate(over="ignore"):
+        size = np.linalg.norm(rec.accel, axis=1)
+    huge = np.flatnonzero(~np.isfinite(size))
+    if len(huge):
+        row = int(huge[0])
+        line = f":{int(rec.line_numbers[row])}" if rec.line_numbers is not None else ""
+        raise InputError(
+            f"{len(huge)} accelerometer rows are too large to compute with (the first is sample {row + 1}): "
+            "no accelerometer reads them",
+            where=f"{rec.source}{line}",
+            hint="remove those rows (corrupted lines), or check the accelerometer's units ({param:accel_units})",
+        )
+    zero = np.flatnonzero(~(size > 0))
     if len(zero):
         row = int(zero[0])
         line = f":{int(rec.line_numbers[row])}" if rec.line_numbers is not None else ""
@@ -244,7 +264,7 @@ def write_headings(
     names.append("dip_deg")
     columns.append(h.dip_deg)
     table = np.column_stack(columns)
-    check_finite(table, str(output), "a heading", missing=rec.overflow)  # overflowed samples: nan, no heading
+    check_finite(table, str(output), "a heading", missing=result.no_heading)  # nan: no heading (overflowed)
     with atomic_write(output) as f:
         f.write(
             f"# ironcal heading of {rec.source} with {cal_source or 'a calibration'}"

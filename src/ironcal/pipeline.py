@@ -198,7 +198,7 @@ def calibrate(
     options.validate()
     rec = as_recording(data, mag_units=mag_units, accel=accel)
     field = local_field(options)
-    usable, extreme = usable_samples(rec.mag, rec.mag_units, rec.overflow)
+    usable, extreme = usable_samples(rec.mag, rec.mag_units, rec.overflow, rec.source)
     raw_accel = rec.accel if options.use_accel or options.align or options.accel_cal else None
     if (options.align or options.accel_cal) and raw_accel is None:
         raise InputError(
@@ -378,7 +378,7 @@ def fit_recording(
     left out too, counted in ``"n_rejected"``, listed among the ``"outliers"`` and named in a warning.
     """
     if extreme is None:
-        usable, extreme = usable_samples(rec.mag, rec.mag_units, rec.overflow)
+        usable, extreme = usable_samples(rec.mag, rec.mag_units, rec.overflow, rec.source)
     else:
         usable = ~extreme.mask if rec.overflow is None else ~extreme.mask & ~rec.overflow
     mag = rec.mag if usable.all() else rec.mag[usable]

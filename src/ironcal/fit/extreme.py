@@ -11,6 +11,8 @@ hard iron puts the ellipsoid:
 - a sample further than :data:`FAR_FACTOR` · s from m is left out, and so is one with a component beyond
   :data:`SENSOR_REACH_UT` when the units are physical.
 
+Samples whose spread s is beyond what a fit can compute with (:data:`SPREAD_RANGE`) are refused as a whole.
+
 On a sphere of radius R the samples lie within 2R of m however the sensor was turned (a full sphere: about
 R; a cap or an arc: less), and their median distance is a good part of R, so the rule leaves out only what
 lies an order of magnitude beyond: spikes of a few R (a magnet passing by) are the robust fit's to judge.
@@ -20,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ironcal.errors import mention
+from ironcal.errors import InputError, mention
 
 #: The widest magnetometer ironcal knows: the AK8963's full scale (4912 µT) at its largest sensitivity
 #: adjustment (ASA 255: ×1.5). A component beyond it is no reading of a supported sensor.
@@ -33,6 +35,10 @@ MIN_SPREAD_FRACTION = 0.01
 MEDIAN_SAMPLES = 20_000
 #: Rows named in the warning at most.
 LISTED = 5
+#: The median distance of the samples from their median must lie within these (any units): a fit's numbers
+#: go as its powers (the ellipsoid's matrix as 1/spread², its determinant as 1/spread⁶), which a float64
+#: holds only in this range. Real recordings: 10 to 10⁵ (µT, nT, counts).
+SPREAD_RANGE = (1e-30, 1e30)
 
 
 @dataclass(frozen=True)
@@ -51,8 +57,8 @@ class Extreme:
     def count(self) -> int:
         return int(self.mask.sum())
 
-    def warning(self, line_numbers: np.ndarray | None = None) -> str:
-        """The sentence for the calibration's warnings: how many, which, why, what to do."""
+    def warning(self, line_numbers: np.ndarray | None = None, left_out_of: str = "the fit") -> str:
+        """The sentence for the warnings: how many, which, why, what to do (``left_out_of`` what)."""
         rows = np.flatnonzero(self.mask)[:LISTED]
         many = self.count != 1
         where = (
@@ -64,15 +70,18 @@ class Extreme:
         return (
             f"{self.count} sample{'s' if many else ''} {'lie' if many else 'lies'} far outside the others (more "
             f"than {self.limit:.4g} {self.units} from their median, {FAR_FACTOR:g} times the median distance"
-            f"{beyond}) and {'were' if many else 'was'} left out before the fit ({where}"
+            f"{beyond}) and {'were' if many else 'was'} left out of {left_out_of} ({where}"
             f"{', ...' if self.count > LISTED else ''}): corrupted lines or a logger's placeholders; check the "
             f"recording and its units ({mention('mag_units')})"
         )
 
 
-def extreme_samples(mag: np.ndarray, units: str, exclude: np.ndarray | None = None) -> Extreme:
+def extreme_samples(
+    mag: np.ndarray, units: str, exclude: np.ndarray | None = None, where: str | None = None
+) -> Extreme:
     """The samples of ``mag`` (N, 3, in ``units``) that no magnetometer reading can be (see the module),
-    among those not in ``exclude`` (N,) (samples left out already, flagged as overflowed)."""
+    among those not in ``exclude`` (N,) (samples left out already, flagged as overflowed). Raises
+    :class:`InputError` (at ``where``) for samples spread beyond :data:`SPREAD_RANGE`."""
     from ironcal.units import MAG_UNITS_UT
 
     mag = np.asarray(mag, dtype=float)
@@ -95,12 +104,22 @@ def extreme_samples(mag: np.ndarray, units: str, exclude: np.ndarray | None = No
         far |= np.abs(mag).max(axis=1) > reach
     if exclude is not None:
         far &= ~np.asarray(exclude, dtype=bool)
+    low, high = SPREAD_RANGE
+    if spread > 0 and not low <= spread <= high:
+        raise InputError(
+            f"the magnetometer values spread over {spread:.3g} {units} (their median distance from their median), "
+            f"beyond what a fit can compute with ({low:g} to {high:g})",
+            where=where,
+            hint="check the recording's units and scale ({param:mag_units})",
+        )
     return Extreme(far, centre, limit, reach, units)
 
 
-def usable_samples(mag: np.ndarray, units: str, overflow: np.ndarray | None) -> tuple[np.ndarray, Extreme]:
+def usable_samples(
+    mag: np.ndarray, units: str, overflow: np.ndarray | None, where: str | None = None
+) -> tuple[np.ndarray, Extreme]:
     """The samples a fit may use (N,) (not flagged as overflowed, not extreme) and the extreme ones (of those
     not flagged)."""
-    extreme = extreme_samples(mag, units, overflow)
+    extreme = extreme_samples(mag, units, overflow, where)
     usable = ~extreme.mask if overflow is None else ~extreme.mask & ~np.asarray(overflow, dtype=bool)
     return usable, extreme

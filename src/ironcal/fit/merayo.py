@@ -72,12 +72,12 @@ def fit_paper(mag: np.ndarray, solver: str = "svd") -> Ellipsoid:
 
 def _check_not_planar(scatter: np.ndarray) -> None:
     """Refuse samples near one plane; ``scatter`` is D*ᵀD*, whose block [6:9, 6:9] is Σ u uᵀ."""
-    spread = np.linalg.eigvalsh(scatter[6:9, 6:9])
-    if spread[0] < NEAR_PLANAR_RATIO * spread[-1]:
-        kind = "lie in one plane" if spread[0] < 1e-12 * spread[-1] else "lie close to one plane"
+    spread = np.maximum(np.linalg.eigvalsh(scatter[6:9, 6:9]), 0.0)  # rounding can make the smallest < 0
+    if not spread[0] >= NEAR_PLANAR_RATIO * spread[-1]:
+        kind = "lie in one plane" if not spread[0] >= 1e-12 * spread[-1] else "lie close to one plane"
+        thickness = np.sqrt(spread[0] / spread[-1]) if spread[-1] > 0 else 0.0
         raise CalibrationError(
-            f"all samples {kind} (thickness {np.sqrt(spread[0] / spread[-1]):.1%} of their width), "
-            "which cannot define an ellipsoid",
+            f"all samples {kind} (thickness {thickness:.1%} of their width), which cannot define an ellipsoid",
             hint="a level turn calibrates only the horizontal axes; tilt the sensor nose-up, nose-down "
             "and on its sides while recording",
         )
