@@ -17,6 +17,7 @@ import numpy as np
 
 from ironcal.errors import CalibrationError
 from ironcal.fit.choices import SOLVERS
+from ironcal.fit.failures import numerical_failures
 from ironcal.fit.limits import MAX_SCATTER, MIN_SAMPLES
 from ironcal.fit.quadric import Ellipsoid, Normalisation, ellipsoid_from_quadric, stream_r, stream_scatter
 
@@ -28,6 +29,7 @@ NEAR_PLANAR_RATIO = 0.02
 RANK_TOLERANCE = 1e-10
 
 
+@numerical_failures
 def fit_paper(mag: np.ndarray, solver: str = "svd") -> Ellipsoid:
     """Fit the paper's ellipsoid to samples ``mag`` (N, 3), any units; returns it in those units.
 
@@ -70,12 +72,12 @@ def fit_paper(mag: np.ndarray, solver: str = "svd") -> Ellipsoid:
 
 def _check_not_planar(scatter: np.ndarray) -> None:
     """Refuse samples near one plane; ``scatter`` is D*ᵀD*, whose block [6:9, 6:9] is Σ u uᵀ."""
-    spread = np.linalg.eigvalsh(scatter[6:9, 6:9])
-    if spread[0] < NEAR_PLANAR_RATIO * spread[-1]:
-        kind = "lie in one plane" if spread[0] < 1e-12 * spread[-1] else "lie close to one plane"
+    spread = np.maximum(np.linalg.eigvalsh(scatter[6:9, 6:9]), 0.0)  # rounding can make the smallest < 0
+    if not spread[0] >= NEAR_PLANAR_RATIO * spread[-1]:
+        kind = "lie in one plane" if not spread[0] >= 1e-12 * spread[-1] else "lie close to one plane"
+        thickness = np.sqrt(spread[0] / spread[-1]) if spread[-1] > 0 else 0.0
         raise CalibrationError(
-            f"all samples {kind} (thickness {np.sqrt(spread[0] / spread[-1]):.1%} of their width), "
-            "which cannot define an ellipsoid",
+            f"all samples {kind} (thickness {thickness:.1%} of their width), which cannot define an ellipsoid",
             hint="a level turn calibrates only the horizontal axes; tilt the sensor nose-up, nose-down "
             "and on its sides while recording",
         )
