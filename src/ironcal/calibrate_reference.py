@@ -293,7 +293,14 @@ def calibrate_reference(
                 "density_weighted": density,
                 "blocks": fit.n_blocks,
             },
-            "field": {**field.to_calibration_field(), "used": "reference vector (NED) at " + field_note},
+            "field": {
+                **field.to_calibration_field(),
+                "used": {
+                    "field_uT": field.total_nT / 1000.0,
+                    "inclination_deg": field.inclination_deg,
+                    "as": "the reference vector (NED) at " + field_note,
+                },
+            },
             "n_rejected": {"overflow": int((~usable).sum()), **({"outliers": n_out} if n_out else {})},
             "quality": quality,
             "warnings": warnings,

@@ -163,7 +163,13 @@ OPTIONAL: dict[str, Check] = {
             "lon_deg": number(-180.0, 360.0),
             "alt_m": number(),
             **{k: number() for k in ("north_nT", "east_nT", "down_nT", "horizontal_nT", "total_nT")},
-            "used": obj({"field_uT": number(positive=True, none=True), "inclination_deg": number(-90, 90, none=True)}),
+            "used": obj(  # what the fit used: the model's field, or (the reference fit) its vector, said in "as"
+                {
+                    "field_uT": number(positive=True, none=True),
+                    "inclination_deg": number(-90, 90, none=True),
+                    "as": text,
+                }
+            ),
         }
     ),
     "details": obj(

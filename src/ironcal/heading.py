@@ -153,6 +153,13 @@ def headings(
     overflow = np.zeros(len(rec), dtype=bool) if rec.overflow is None else rec.overflow
     extreme = extreme_samples(rec.mag, rec.mag_units, overflow, rec.source)  # no reading of a magnetometer
     unusable = overflow | extreme.mask
+    if len(rec) and unusable.all():
+        raise InputError(
+            f"none of the {len(rec)} magnetometer samples is a reading of the field (all overflowed or far "
+            "outside a magnetometer's range), so there is no heading to give",
+            where=rec.source,
+            hint="check the recording and its units ({param:mag_units})",
+        )
     for values in (result.magnetic_deg, result.true_deg, result.dip_deg):
         if values is not None:
             values[unusable] = np.nan  # an overflowed (or extreme) magnetometer sample has no field direction

@@ -206,7 +206,18 @@ def static_noise(mag: np.ndarray, rate_hz: float, units: str, step=None, where: 
     data by :func:`quantisation_step` (and stays None if the data are not on a grid). An axis whose
     samples (almost) never change has no measurable noise: :class:`InputError` (at ``where``).
     """
+    from ironcal.fit.extreme import extreme_samples
+
     mag = np.asarray(mag, dtype=float)
+    extreme = extreme_samples(mag, units, where=where)  # refuses values spread beyond what can be computed
+    if extreme.count:
+        rows = ", ".join(str(int(i) + 1) for i in np.flatnonzero(extreme.mask)[:5])
+        raise InputError(
+            f"{extreme.count} samples lie far outside the others (samples {rows}{', ...' if extreme.count > 5 else ''}),"
+            " and a noise analysis needs every sample of the still recording",
+            where=where,
+            hint="remove those lines (corrupted lines or a logger's placeholders), or check the units ({param:mag_units})",
+        )
     for i, a in enumerate(AXES):
         changes = int(np.count_nonzero(np.diff(mag[:, i])))
         if changes < 8:

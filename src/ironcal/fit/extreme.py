@@ -6,18 +6,22 @@ worse, succeed wrongly. :func:`extreme_samples` finds them with a robust rule, i
 hard iron puts the ellipsoid:
 
 - the centre m is the median of each axis (of at most :data:`MEDIAN_SAMPLES` evenly spaced samples);
-- the spread s is the median distance |v − m|, at least :data:`MIN_SPREAD_FRACTION` of the median |v|
-  (a still sensor whose samples are mostly one value);
+- the spread s is the :data:`SPREAD_PERCENTILE` th percentile of the distances |v − m|, at least
+  :data:`MIN_SPREAD_FRACTION` of the median |v| (a still sensor whose samples are all one value). Not their
+  median: a recording that dwells still for more than half its samples (a level turn that starts and ends
+  at rest, real bugplus data) has a median distance of a few counts, and its turn would read as extreme;
+  the 90th percentile stays on the turn while up to a tenth of the samples are corrupted;
 - a sample further than :data:`FAR_FACTOR` · s from m is left out, and so is one with a component beyond
   :data:`SENSOR_REACH_UT` when the units are physical.
 
 Samples whose spread s is beyond what a fit can compute with (:data:`SPREAD_RANGE`) are refused as a whole.
 
 On a sphere of radius R the samples lie within 2R of m however the sensor was turned (a full sphere: about
-R; a cap or an arc: less), and their median distance is a good part of R, so the rule leaves out only what
+R; a cap or an arc: less), and the 90th percentile of their distances is a good part of R, so the rule leaves out only what
 lies an order of magnitude beyond: spikes of a few R (a magnet passing by) are the robust fit's to judge.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,15 +31,17 @@ from ironcal.errors import InputError, mention
 #: The widest magnetometer ironcal knows: the AK8963's full scale (4912 µT) at its largest sensitivity
 #: adjustment (ASA 255: ×1.5). A component beyond it is no reading of a supported sensor.
 SENSOR_REACH_UT = 4912.0 * 1.5
-#: Distances from the median beyond this many times the median distance are not readings of the field.
+#: Distances from the median beyond this many times the spread are not readings of the field.
 FAR_FACTOR = 10.0
-#: The median distance is taken as at least this fraction of the median |v|.
+#: The spread is this percentile of the distances from the median (see the module).
+SPREAD_PERCENTILE = 90.0
+#: The spread is taken as at least this fraction of the median |v|.
 MIN_SPREAD_FRACTION = 0.01
 #: The medians are taken over at most this many evenly spaced samples (O(N) for the distances only).
 MEDIAN_SAMPLES = 20_000
 #: Rows named in the warning at most.
 LISTED = 5
-#: The median distance of the samples from their median must lie within these (any units): a fit's numbers
+#: The spread of the samples about their median must lie within these (any units): a fit's numbers
 #: go as its powers (the ellipsoid's matrix as 1/spread², its determinant as 1/spread⁶), which a float64
 #: holds only in this range. Real recordings: 10 to 10⁵ (µT, nT, counts).
 SPREAD_RANGE = (1e-30, 1e30)
@@ -69,7 +75,7 @@ class Extreme:
         beyond = f", or beyond a magnetometer's range of ±{self.reach:g} {self.units}" if self.reach is not None else ""
         return (
             f"{self.count} sample{'s' if many else ''} {'lie' if many else 'lies'} far outside the others (more "
-            f"than {self.limit:.4g} {self.units} from their median, {FAR_FACTOR:g} times the median distance"
+            f"than {self.limit:.4g} {self.units} from their median, {FAR_FACTOR:g} times their spread"
             f"{beyond}) and {'were' if many else 'was'} left out of {left_out_of} ({where}"
             f"{', ...' if self.count > LISTED else ''}): corrupted lines or a logger's placeholders; check the "
             f"recording and its units ({mention('mag_units')})"
@@ -92,7 +98,7 @@ def extreme_samples(
     sub = kept[:: max(1, len(kept) // MEDIAN_SAMPLES)]
     with np.errstate(over="ignore", invalid="ignore"):
         centre = np.median(sub, axis=0)
-        spread = float(np.median(np.linalg.norm(sub - centre, axis=1)))
+        spread = float(np.percentile(np.linalg.norm(sub - centre, axis=1), SPREAD_PERCENTILE))
         size = float(np.median(np.linalg.norm(sub, axis=1)))
         spread = max(spread, MIN_SPREAD_FRACTION * size)
         limit = FAR_FACTOR * spread
@@ -105,10 +111,11 @@ def extreme_samples(
     if exclude is not None:
         far &= ~np.asarray(exclude, dtype=bool)
     low, high = SPREAD_RANGE
-    if spread > 0 and not low <= spread <= high:
+    if spread != 0 and not low <= spread <= high:  # nan too: distances that overflowed
+        spread_text = f"over {spread:.3g} {units}" if math.isfinite(spread) else "so far that their distances overflow"
         raise InputError(
-            f"the magnetometer values spread over {spread:.3g} {units} (their median distance from their median), "
-            f"beyond what a fit can compute with ({low:g} to {high:g})",
+            f"the magnetometer values spread {spread_text} (the {SPREAD_PERCENTILE:g}th percentile of their "
+            f"distances from their median), beyond what a fit can compute with ({low:g} to {high:g} {units})",
             where=where,
             hint="check the recording's units and scale ({param:mag_units})",
         )
