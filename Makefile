@@ -29,10 +29,11 @@ test-firmware: $(STAMP)
 test-python: $(STAMP) lint
 	$(PY) -m pytest -n auto
 
-# Lint and format check (ruff), configured in pyproject.toml.
+# Lint, format check (ruff) and type check (mypy), configured in pyproject.toml.
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests bench firmware/tests
 	$(VENV)/bin/ruff format --check src tests bench firmware/tests
+	$(VENV)/bin/mypy
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .hypothesis

@@ -41,7 +41,8 @@ _WRITE_FAULTS = {
 def write_error(exc: OSError, where: str | os.PathLike, kept: str) -> OutputError:
     """The error of a write the system refused (``exc``), naming ``where`` and saying what was ``kept``
     (``"nothing was written"``, ``"the 120 samples before are saved"``)."""
-    what, hint = _WRITE_FAULTS.get(exc.errno, (f"cannot write: {exc.strerror or exc}", None))
+    fault = _WRITE_FAULTS.get(exc.errno) if exc.errno is not None else None
+    what, hint = fault if fault is not None else (f"cannot write: {exc.strerror or exc}", None)
     return OutputError(f"{what}; {kept}", where=str(where), hint=hint)
 
 

@@ -147,6 +147,7 @@ def _autopilot_figures(rec: Recording, rows: np.ndarray, field_ned) -> dict | No
         np.array(applied["motor"]),
         applied.get("motor_channel"),
     )
+    assert rec.attitude is not None  # a flight log's recording
     x = getattr(rec, cal.channel)[rows] if cal.channel and getattr(rec, cal.channel) is not None else None
     b = cal.apply(rec.mag[rows], x) * (MAG_UNITS_UT.get(rec.mag_units) or 1.0)
     what = f"the autopilot's own calibration ({applied.get('note', '')})"
@@ -327,8 +328,10 @@ def _motor(fit: ref.ReferenceFit) -> dict | None:
 
 
 def _log_summary(rec: Recording) -> dict:
-    keys = ("format", "autopilot", "firmware", "instance", "instances_found", "magnetometer", "attitude", "position")
-    keys += ("current", "throttle", "window_s", "rejected", "start_utc", "applied_calibration", "notes")
+    keys = (
+        *("format", "autopilot", "firmware", "instance", "instances_found", "magnetometer", "attitude", "position"),
+        *("current", "throttle", "window_s", "rejected", "start_utc", "applied_calibration", "notes"),
+    )
     return {k: rec.metadata[k] for k in keys if k in rec.metadata}
 
 

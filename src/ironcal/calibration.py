@@ -26,6 +26,7 @@ import os
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -91,11 +92,11 @@ class Uncertainty:
     def of(cls, entry) -> "Uncertainty":
         if not isinstance(entry, dict):
             return cls()
-        text = {
+        text: dict[str, Any] = {
             k: entry.get(k) if isinstance(entry.get(k), str) else None
             for k in ("heading_condition", "field_rms_units", "noise_sigma_units", "basis")
         }
-        numbers = {
+        numbers: dict[str, Any] = {
             k: _number(entry.get(k))
             for k in ("heading_deg_rms", "direction_deg_rms", "field_rms", "alignment_deg_rms", "noise_sigma")
         }
@@ -211,7 +212,7 @@ class Calibration:
                 hint="pass a file written by `ironcal fit`",
             )
         version = doc.get("version")
-        if not _is_int(version) or version > VERSION or version < 1:
+        if not _is_int(version) or not 1 <= version <= VERSION:
             raise InputError(
                 f"calibration file version {version!r} is not supported (this ironcal reads version {VERSION})",
                 where=where,
@@ -290,7 +291,11 @@ SENSOR_REACH_COUNTS = 2.0**20
 def _check_reach(offset: np.ndarray, matrix: np.ndarray, input_units: str, where: str) -> None:
     """Refuse a calibration that gives a non-finite field for some reading within a sensor's range: the map is
     affine, so the largest output over the box of readings is at one of its corners."""
-    reach = SENSOR_REACH_COUNTS if input_units == "counts" else float(convert_mag(SENSOR_REACH_UT, "uT", input_units))
+    reach = (
+        SENSOR_REACH_COUNTS
+        if input_units == "counts"
+        else float(convert_mag(np.array(SENSOR_REACH_UT), "uT", input_units))
+    )
     corners = reach * np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
     with np.errstate(over="ignore", invalid="ignore"):
         out = (corners - offset) @ matrix.T
@@ -313,7 +318,7 @@ def _finite_number(value) -> bool:
         return False
 
 
-def _is_int(value) -> bool:
+def _is_int(value) -> TypeGuard[int]:
     return isinstance(value, int) and not isinstance(value, bool)
 
 

@@ -16,7 +16,7 @@ the block:
 """
 
 import re
-from typing import TextIO
+from typing import IO
 
 import numpy as np
 
@@ -31,7 +31,7 @@ _POW10 = 10.0 ** np.arange(23)
 _LOG10_2 = float(np.log10(2.0))
 
 
-def write_table(f: TextIO, table: np.ndarray, fmt: str = "%.9g", delimiter: str = ",") -> None:
+def write_table(f: IO[str], table: np.ndarray, fmt: str = "%.9g", delimiter: str = ",") -> None:
     """Write ``table`` (N, K) to ``f`` as N lines of K values formatted by ``fmt`` and joined by ``delimiter``."""
     table = np.asarray(table, dtype=float)
     if table.ndim == 1:

@@ -94,15 +94,20 @@ def mag_in_units(cal: Calibration, rec: Recording) -> np.ndarray:
 
 
 def _spread(v: np.ndarray) -> float:
+    """std/mean of |v| (N,), percent; 0 for vectors that are all zero (a recording of one repeated sample)."""
     n = np.linalg.norm(v, axis=1)
-    return float(100.0 * n.std() / n.mean())
+    mean = n.mean()
+    return float(100.0 * n.std() / mean) if mean > 0 else 0.0
 
 
 def evaluate(
     cal: Calibration, rec: Recording, *, inclination_deg: float | None = None, reference: bool = True
 ) -> Evaluation:
-    """Measure ``cal`` on ``rec`` (see the module); ``reference`` False skips ironcal's own fit."""
-    usable = np.ones(len(rec), dtype=bool) if rec.overflow is None else ~rec.overflow
+    """Measure ``cal`` on ``rec`` (see the module); ``reference`` False skips ironcal's own fit. Overflowed
+    and extreme samples (:mod:`ironcal.fit.extreme`) are left out, the extreme ones with a warning."""
+    from ironcal.fit.extreme import usable_samples
+
+    usable, extreme = usable_samples(rec.mag, rec.mag_units, rec.overflow, rec.source)
     raw = mag_in_units(cal, rec)[usable]
     if len(raw) < MIN_SAMPLES:
         raise InputError(
@@ -162,7 +167,7 @@ def evaluate(
         checks.append(
             Check("heading error against ironcal's fit", h_rms, HEADING_MAX_DEG, "deg RMS", h_rms <= HEADING_MAX_DEG)
         )
-    warnings = []
+    warnings = [extreme.warning(rec.line_numbers, "the check")] if extreme.count else []
     if cov < COVERAGE_MIN:
         warnings.append(
             f"the recording covers {100 * cov:.0f} % of the directions: too few to judge the calibration everywhere"

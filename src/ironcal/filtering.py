@@ -198,10 +198,13 @@ def recording_cutoff(
     """The cutoff (Hz) :func:`auto_cutoff` chooses for ``rec`` sampled at ``rate_hz``, with the white noise
     measured on ``still`` (the same sensor held still, at ``still_rate_hz``; its bias-instability time
     bounds the cutoff from below) or estimated from ``rec`` itself; and the reason, in words.
-    Raises :class:`InputError` when no low-pass would help."""
+    Raises :class:`InputError` when no low-pass would help, or ``rec`` holds extreme samples."""
+    from ironcal.fit.extreme import refuse_extreme
     from ironcal.noise import static_noise
 
-    noise_std, min_cutoff, source = None, 0.0, "estimated from the recording's second differences"
+    refuse_extreme(rec.mag, rec.mag_units, "the noise estimate needs every sample", rec.source, rec.line_numbers)
+    noise_std: np.ndarray | None = None
+    min_cutoff, source = 0.0, "estimated from the recording's second differences"
     if still is not None:
         if still.mag_units != rec.mag_units:
             raise InputError(
@@ -210,7 +213,7 @@ def recording_cutoff(
                 hint="use recordings in the same units ({param:mag_units})",
             )
         noise = static_noise(still.mag, still_rate_hz or rate_hz, still.mag_units, where=still.source)
-        noise_std = [a.white_std for a in noise.axes]
+        noise_std = np.array([a.white_std for a in noise.axes])
         min_cutoff = max((0.443 / a.bias_tau_s for a in noise.axes if a.bias_resolved), default=0.0)
         source = f"measured on {still.source}"
     cutoff, reason = auto_cutoff(rec.mag, rate_hz, noise_std, min_cutoff)
@@ -224,7 +227,13 @@ def recording_cutoff(
 
 
 def filter_recording(rec: Recording, lowpass: LowPass) -> Recording:
-    """A copy of ``rec`` whose magnetometer columns are filtered (same units); other columns unchanged."""
+    """A copy of ``rec`` whose magnetometer columns are filtered (same units); other columns unchanged.
+    Extreme samples are refused (:func:`~ironcal.fit.extreme.refuse_extreme`): the filter would spread them."""
+    from ironcal.fit.extreme import refuse_extreme
+
+    refuse_extreme(
+        rec.mag, rec.mag_units, "a filter would spread them over their neighbours", rec.source, rec.line_numbers
+    )
     return Recording(
         mag=lowpass.apply(rec.mag),
         mag_units=rec.mag_units,

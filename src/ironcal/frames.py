@@ -198,7 +198,7 @@ def detect_axis_map(
         )
     matrix, dip = candidates[best], float(dips[best].mean())
     assumed = inclination_deg is None
-    if not assumed and np.sign(dip) != np.sign(inclination_deg) and inclination_deg != 0:
+    if inclination_deg is not None and np.sign(dip) != np.sign(inclination_deg) and inclination_deg != 0:
         matrix, dip = -matrix, -dip
     return AxisDetection(
         matrix=matrix,
@@ -278,7 +278,11 @@ def estimate_alignment(
     before = float(dip_angles_deg(m, -d).std())
     r = _initial_rotation(m, d)
     fixed = inclination_deg is not None
-    sine = np.sin(np.radians(inclination_deg)) if fixed else float(np.mean(np.einsum("ij,ij->i", d, m @ r.T)))
+    sine = (
+        float(np.sin(np.radians(inclination_deg)))
+        if inclination_deg is not None
+        else float(np.mean(np.einsum("ij,ij->i", d, m @ r.T)))
+    )
     for _ in range(iterations):
         rm = m @ r.T
         error = np.einsum("ij,ij->i", d, rm) - sine
@@ -299,7 +303,7 @@ def estimate_alignment(
         )
     return Alignment(
         rotation=r,
-        dip_deg=float(dips.mean()) if not fixed else float(inclination_deg),
+        dip_deg=float(dips.mean()) if inclination_deg is None else float(inclination_deg),
         spread_before_deg=before,
         spread_after_deg=float(dips.std()),
         angle_deg=angle,
@@ -408,8 +412,8 @@ def calibrated_accel(cal: Calibration, accel: np.ndarray, where: str | None = No
     try:
         offset, matrix = np.array(record["offset"], dtype=float), np.array(record["matrix"], dtype=float)
     except (KeyError, TypeError, ValueError):
-        offset = matrix = None
-    if offset is None or offset.shape != (3,) or matrix.shape != (3, 3):
+        offset = matrix = np.zeros(0)
+    if offset.shape != (3,) or matrix.shape != (3, 3):
         raise InputError('"accelerometer_calibration" needs "offset" (3 numbers) and "matrix" (3x3)', where=where)
     return (np.asarray(accel, dtype=float) - offset) @ matrix.T
 

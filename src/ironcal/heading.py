@@ -188,6 +188,8 @@ def _with_accel(rec: Recording, accel: np.ndarray) -> Recording:
 def _check_accel(rec: Recording) -> None:
     """Refuse rows with no specific force: they have no vertical, and would read as level (roll 180, pitch 0);
     and rows whose |specific force| is not even a finite number (no accelerometer reads 1e200 g)."""
+    if rec.accel is None:
+        raise InputError("the recording has no accelerometer columns, so it has no vertical", where=rec.source)
     with np.errstate(over="ignore"):
         size = row_norms(rec.accel)
     huge = np.flatnonzero(~np.isfinite(size))
@@ -251,7 +253,12 @@ def _warnings(cal: Calibration, result: Headings, dip: frames.DipStatistics | No
         )
     field_info = cal.extra.get("field")
     expected = field_info.get("inclination_deg") if isinstance(field_info, dict) else None
-    if dip is not None and isinstance(expected, int | float) and abs(dip.mean_deg - expected) > frames.DIP_MISMATCH_DEG:
+    if (
+        dip is not None
+        and isinstance(field_info, dict)
+        and isinstance(expected, int | float)
+        and abs(dip.mean_deg - expected) > frames.DIP_MISMATCH_DEG
+    ):
         out.append(
             f"the measured dip {dip.mean_deg:.1f} deg is {abs(dip.mean_deg - expected):.1f} deg from the "
             f"inclination {float(expected):.1f} deg of {field_info.get('source', 'the calibration file')}: a wrong "

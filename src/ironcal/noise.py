@@ -19,6 +19,7 @@ magnetometer and accelerometer in the same axes).
 """
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -206,18 +207,10 @@ def static_noise(mag: np.ndarray, rate_hz: float, units: str, step=None, where: 
     data by :func:`quantisation_step` (and stays None if the data are not on a grid). An axis whose
     samples (almost) never change has no measurable noise: :class:`InputError` (at ``where``).
     """
-    from ironcal.fit.extreme import extreme_samples
+    from ironcal.fit.extreme import refuse_extreme
 
     mag = np.asarray(mag, dtype=float)
-    extreme = extreme_samples(mag, units, where=where)  # refuses values spread beyond what can be computed
-    if extreme.count:
-        rows = ", ".join(str(int(i) + 1) for i in np.flatnonzero(extreme.mask)[:5])
-        raise InputError(
-            f"{extreme.count} samples lie far outside the others (samples {rows}{', ...' if extreme.count > 5 else ''}),"
-            " and a noise analysis needs every sample of the still recording",
-            where=where,
-            hint="remove those lines (corrupted lines or a logger's placeholders), or check the units ({param:mag_units})",
-        )
+    refuse_extreme(mag, units, "a noise analysis needs every sample of the still recording", where)
     for i, a in enumerate(AXES):
         changes = int(np.count_nonzero(np.diff(mag[:, i])))
         if changes < 8:
@@ -228,11 +221,14 @@ def static_noise(mag: np.ndarray, rate_hz: float, units: str, step=None, where: 
                 where=where,
                 hint="check the sensor's output on that axis, or record at a finer resolution",
             )
+    steps: tuple[float, ...] | None
     if step is not None:
         steps, source = tuple(float(s) for s in np.broadcast_to(step, (3,))), "given"
     else:
         found = [quantisation_step(mag[:, i]) for i in range(3)]
-        steps, source = (tuple(found), "read off the data") if all(found) else (None, "not on a grid")
+        steps, source = (None, "not on a grid")
+        if all(found):
+            steps, source = tuple(float(s or 0.0) for s in found), "read off the data"
     axes = tuple(_axis_noise(a, mag[:, i], rate_hz, None if steps is None else steps[i]) for i, a in enumerate(AXES))
     white = white_noise_from_differences(mag)
     # no measurable white noise: (almost) every sample on one quantisation level, so still
@@ -319,7 +315,9 @@ def dynamic_analysis(
     the heading change (calibrated - raw, deg); with ``true_heading_deg`` (N,) the heading error before
     and after. ``still`` adds the heading's circular standard deviation (deg) before and after: its
     stability at rest."""
-    out = {"norm": {"before": norm_stats(raw, input_units), "after": norm_stats(calibrated, output_units)}}
+    out: dict[str, Any] = {
+        "norm": {"before": norm_stats(raw, input_units), "after": norm_stats(calibrated, output_units)}
+    }
     if accel is None:
         out["heading"] = None
         return out

@@ -249,7 +249,7 @@ def calibrate(
         cal = frames.with_axis_map(cal, axis_map)
     if accel is None:
         return _checked_result(_final_checks(_with_notes(cal, notes), rec, usable), rec)
-    if accel_cal is not None:
+    if accel_cal is not None and options.accel_cal is not None:
         cal = frames.with_accel_calibration(cal, options.accel_cal, *accel_cal)
     gyro = rec.gyro_dps()
     static = frames.quasi_static(accel, gyro) & usable

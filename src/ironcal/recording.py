@@ -28,6 +28,7 @@ import io
 import math
 import os
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -234,14 +235,14 @@ def _map_columns(names: list[str], where: str) -> tuple[dict[str, int], dict[str
     return columns, units
 
 
-_CANON = {
+_TEMP_UNITS = {"c": "degC", "degc": "degC", "°c": "degC", "celsius": "degC"}
+_CANON: dict[str, Callable[[str], object]] = {  # a unit's canonical form, to compare two
     "mag": mag_unit,
     "accel": accel_unit,
     "gyro": gyro_unit,
     "t": lambda u: _TIME_UNITS[u.lower()],
     "temp": lambda u: _TEMP_UNITS[u.lower()],
 }
-_TEMP_UNITS = {"c": "degC", "degc": "degC", "°c": "degC", "celsius": "degC"}
 
 
 def _canonical(kind: str, unit: str):
@@ -571,8 +572,10 @@ def read_recording(
         t = t * _TIME_UNITS[t_unit]
     overflow = scalar("overflow")
     vehicle = _vehicle_columns(colmap, values, where)
+    mag = vector("mag")
+    assert mag is not None  # the columns were found above (mx, my, mz)
     return Recording(
-        mag=vector("mag"),
+        mag=mag,
         mag_units=mag_u,
         t=t,
         accel=accel,

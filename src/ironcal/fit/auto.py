@@ -108,11 +108,24 @@ def _select(mag, models, centre, shape_a, weights, opts) -> tuple[list[tuple[str
     return sorted(fits, key=lambda t: t[2]), first
 
 
+def _fitted_sin_incl(fit: MLFit) -> float:
+    """sin I of a fit with gravity (given or estimated)."""
+    assert fit.sin_incl is not None, "a fit with gravity has an inclination"
+    return fit.sin_incl
+
+
+def _dip_spread_deg(fit: MLFit) -> float:
+    """The σ of a gravity fit's dip residual (a difference of sines) as an angle, degrees."""
+    assert fit.sigma_dip is not None, "a fit with gravity has a dip residual"
+    return float(np.degrees(fit.sigma_dip / np.sqrt(max(1.0 - _fitted_sin_incl(fit) ** 2, 1e-6))))
+
+
 def _select_gravity(mag, ranked, weights, opts, gravity) -> list[tuple[str, MLFit, float]]:
     """Refit each model with the dip residual; rank by BIC over both kinds of residual."""
     fits = []
     for m, f, _ in ranked:
         g = _refit(mag, m, f, weights, opts, gravity)
+        assert g.dip_inliers is not None and g.sigma_dip is not None  # a fit with gravity
         n_m, n_d = int(g.inliers.sum()), int(g.dip_inliers.sum())
         criterion = n_m * np.log(g.mean_square) + n_d * np.log(g.sigma_dip**2) + len(g.names) * np.log(n_m + n_d)
         fits.append((m, g, criterion))
@@ -229,15 +242,16 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
     if gravity is not None:
         with_g = _select_gravity(mag, ranked, weights, opts, gravity)
         best = with_g[0][1]
-        dip_deg = float(np.degrees(best.sigma_dip / np.sqrt(max(1.0 - best.sin_incl**2, 1e-6))))
+        dip_deg = _dip_spread_deg(best)
         if dip_deg > DIP_SPREAD_MAX_DEG and sin_incl is not None:
             # A given inclination that the data contradict inflates the dip residual; with the inclination
             # free, a consistent accelerometer still helps, and the contradiction is worth a warning.
             free_gravity = gravity_from_accel(accel, None)
+            assert free_gravity is not None  # the same accelerometer gave ``gravity``
             free = _select_gravity(mag, ranked, weights, opts, free_gravity)
-            free_dip = float(np.degrees(free[0][1].sigma_dip / np.sqrt(max(1.0 - free[0][1].sin_incl ** 2, 1e-6))))
+            free_dip = _dip_spread_deg(free[0][1])
             if free_dip <= DIP_SPREAD_MAX_DEG:
-                measured = float(np.degrees(np.arcsin(np.clip(free[0][1].sin_incl, -1, 1))))
+                measured = float(np.degrees(np.arcsin(np.clip(_fitted_sin_incl(free[0][1]), -1, 1))))
                 given = float(np.degrees(np.arcsin(sin_incl)))
                 notes.append(
                     f"the measured dip ({measured:.1f}°) differs from the given inclination ({given:.1f}°) "
@@ -271,7 +285,7 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
             ranked = []
     for m, final, _ in ranked:
         if final.sigma_mag > FIT_RATIO * best.sigma_mag or (
-            gravity is not None and final.sigma_dip > FIT_RATIO * best.sigma_dip
+            final.sigma_dip is not None and best.sigma_dip is not None and final.sigma_dip > FIT_RATIO * best.sigma_dip
         ):
             continue  # this model does not fit the data as well as the best by BIC
         weak, ok = _support(final, mag)
@@ -358,7 +372,7 @@ def _estimated_inclination_note(gravity: Gravity, fit: MLFit) -> list[str]:
     tilt = float(np.percentile(np.degrees(np.arccos(np.clip(down @ (mean / np.linalg.norm(mean)), -1, 1))), 95))
     if tilt >= TILT_LIMITED_DEG:
         return []
-    incl = np.degrees(np.arcsin(np.clip(fit.sin_incl, -1, 1)))
+    incl = np.degrees(np.arcsin(np.clip(_fitted_sin_incl(fit), -1, 1)))
     return [
         f"the inclination was estimated from these samples ({incl:.1f}°) while the device tilted no more than "
         f"{tilt:.0f}° (95 % of the samples): noise then biases the estimate and the calibration beyond the "
@@ -420,6 +434,7 @@ def _report(
         "density_weighted": weights is not None,
     }
     if fit.sin_incl is not None:
+        assert fit.accel_bias is not None  # fitted with gravity
         result.details["inclination_deg"] = float(np.degrees(np.arcsin(np.clip(fit.sin_incl, -1, 1))))
         result.details["inclination_source"] = "given" if sin_incl is not None else "estimated from the accelerometer"
         result.details["accel_bias"] = fit.accel_bias.tolist()
@@ -483,7 +498,7 @@ def _report_li_griffiths(mag, start, sin_incl, plane, opts) -> quality.FitResult
         )
     excess = 0.0 if ml is None else float(np.sqrt(max(sigma**2 - ml.sigma_mag**2, 0.0)) / start.mean_radius)
     bias_deg = float(np.degrees(np.sqrt(2) * excess))
-    if bias_deg > DIRECTION_MAX_DEG:
+    if ml is not None and bias_deg > DIRECTION_MAX_DEG:  # (bias_deg is 0 without ml)
         raise CalibrationError(
             f"Li & Griffiths' fit is off on these data: its residual σ ({sigma:.3g}) exceeds the "
             f"maximum-likelihood fit's ({ml.sigma_mag:.3g}, input units), a systematic field "
@@ -526,6 +541,7 @@ def _fit_horizontal(mag, plane, model, opts, sin_incl, reason: str) -> quality.F
         if f.sigma_mag <= FIT_RATIO * ranked[0][1].sigma_mag:
             chosen = (m, first if m == models[0] else _refit(p, m, f, None, opts, None))
             break
+    assert chosen is not None  # the best-ranked fit always qualifies (FIT_RATIO >= 1)
     m, fit = chosen
     _require_ellipsoid(fit, "an ellipse in the plane of the turn")
     weak = observability.weaknesses(fit, fit.apply(p[fit.inliers]), quality.data_scale(p))

@@ -74,6 +74,7 @@ def crb(
     fisher = (jm / sigma**2) @ jm.T
     prior = np.zeros(lay.size)
     if grav:
+        assert force_t is not None
         sm = shape_matrix(state.coeffs, b)
         y = mag_t - state.centre[:, None]
         u = sm @ y

@@ -130,3 +130,25 @@ def usable_samples(
     extreme = extreme_samples(mag, units, overflow, where)
     usable = ~extreme.mask if overflow is None else ~extreme.mask & ~np.asarray(overflow, dtype=bool)
     return usable, extreme
+
+
+def refuse_extreme(
+    mag: np.ndarray, units: str, needs: str, where: str | None = None, line_numbers: np.ndarray | None = None
+) -> None:
+    """Raise :class:`InputError` (at ``where``) when ``mag`` (N, 3, in ``units``) holds extreme samples, for the
+    analyses that cannot leave a sample out (``needs`` says why: a filter runs over every sample in turn)."""
+    extreme = extreme_samples(mag, units, where=where)
+    if not extreme.count:
+        return
+    rows = np.flatnonzero(extreme.mask)[:LISTED]
+    named = (
+        f"line{'s' if extreme.count > 1 else ''} {', '.join(str(int(line_numbers[i])) for i in rows)}"
+        if line_numbers is not None
+        else f"sample{'s' if extreme.count > 1 else ''} {', '.join(str(int(i) + 1) for i in rows)}"
+    )
+    raise InputError(
+        f"{extreme.count} magnetometer sample{'s lie' if extreme.count > 1 else ' lies'} far outside the others "
+        f"({named}{', ...' if extreme.count > LISTED else ''}), and {needs}",
+        where=where,
+        hint="remove those lines (corrupted lines or a logger's placeholders), or check the units ({param:mag_units})",
+    )

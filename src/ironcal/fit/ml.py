@@ -254,11 +254,12 @@ def _setup(mag, model, init_centre, init_shape_a, gravity, weights, rotation, no
         floor=1e-9 * float(np.linalg.det(init_shape_a) ** (-0.5 / d)),
     )
     if grav:
-        state.sin_incl = (
-            float(gravity.sin_incl)
-            if gravity.sin_incl is not None
-            else float(median(problem.residuals(state)[1][gravity.usable]))
-        )
+        if gravity.sin_incl is not None:
+            state.sin_incl = float(gravity.sin_incl)
+        else:
+            dip_residuals = problem.residuals(state)[1]
+            assert dip_residuals is not None  # a fit with gravity has dip residuals
+            state.sin_incl = float(median(dip_residuals[gravity.usable]))
     return problem, state
 
 
@@ -276,7 +277,7 @@ def _finish(
     dof = max(ok.sum() - lay.size, 1)
     sig_m = max(float(np.sqrt(np.sum(prior[ok] * rm[ok] ** 2) / np.sum(prior[ok]) * ok.sum() / dof)), problem.floor)
     sig_d = sc.sig_d
-    if rd is not None:
+    if rd is not None and sc.dip_ok is not None:
         sig_d = float(np.sqrt(np.mean(rd[sc.dip_ok] ** 2))) if sc.dip_ok.any() else sig_d
     final = Scales(sig_m, sig_d, sc.mag_ok, sc.dip_ok)
     fisher = sums.information(final, problem.prior_h)

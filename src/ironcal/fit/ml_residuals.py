@@ -149,6 +149,7 @@ def residuals(mag_t, b, st: _State, force_t, lay: _Layout, jacobian: bool = True
     r_mag = e / g
     j_mag = None
     if jacobian:
+        assert uh is not None and grad is not None  # need_unit holds with a Jacobian
         j_mag = np.empty((lay.size, n_s))
         j_mag[d + lay.k :] = 0.0
         if lay.field:  # one factor g: folded into the small matrices
@@ -162,6 +163,7 @@ def residuals(mag_t, b, st: _State, force_t, lay: _Layout, jacobian: bool = True
             j_mag[: d + lay.k] /= g
     if force_t is None:
         return r_mag, j_mag, None, None
+    assert uh is not None  # need_unit holds with a force
     x = force_t - st.bias[:, None]
     xn = np.sqrt(np.einsum("in,in->n", x, x))
     down = np.divide(x, -xn, out=x)

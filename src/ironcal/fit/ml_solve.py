@@ -111,6 +111,7 @@ class Problem:
             ok, prior = sc.mag_ok[sl], self.prior[sl]
             total += np.sum(prior[ok] * loss_rho(rm[ok] / sc.sig_m, loss))
             if rd is not None:
+                assert sc.dip_ok is not None and sc.sig_d is not None  # dip residuals come with their scales
                 ok = sc.dip_ok[sl]
                 total += np.sum(prior[ok] * loss_rho(rd[ok] / sc.sig_d, loss))
         return float(total + self._prior_cost(st))
@@ -127,6 +128,7 @@ class Problem:
             out.rm[sl] = rm
             parts = [("mag", rm, jm, sc.mag_ok[sl], sc.sig_m)]
             if rd is not None:
+                assert out.rd is not None and sc.dip_ok is not None and sc.sig_d is not None
                 out.rd[sl] = rd
                 parts.append(("dip", rd, jd, sc.dip_ok[sl], sc.sig_d))
             for kind, r, j, ok, sig in parts:
@@ -245,7 +247,8 @@ class Problem:
             mag_ok = np.abs(rm) < OUTLIER_Z * max(mad_scale(rm[sc.mag_ok]), self.floor)
             if rd is not None:
                 dip_ok = usable & (np.abs(rd) < OUTLIER_Z * max(mad_scale(rd[sc.dip_ok]), 1e-9))
-        changed = not (np.array_equal(mag_ok, sc.mag_ok) and (rd is None or np.array_equal(dip_ok, sc.dip_ok)))
+        same_dip = rd is None or (dip_ok is not None and sc.dip_ok is not None and np.array_equal(dip_ok, sc.dip_ok))
+        changed = not (np.array_equal(mag_ok, sc.mag_ok) and same_dip)
         if mag_ok.sum() < self.lay.size + 1:
             raise CalibrationError(
                 f"only {int(mag_ok.sum())} of {len(rm)} samples agree with the fit, fewer than "
@@ -255,7 +258,7 @@ class Problem:
                 "steel (a few poses held still are not enough)",
             )
         sig_d = sc.sig_d
-        if rd is not None and dip_ok.any():
+        if rd is not None and dip_ok is not None and dip_ok.any():
             sig_d = float(np.sqrt(np.mean(rd[dip_ok] ** 2)))
         return Scales(max(float(np.sqrt(np.mean(rm[mag_ok] ** 2))), self.floor), sig_d, mag_ok, dip_ok), changed
 
@@ -275,7 +278,7 @@ class Sums:
     cost: float = 0.0
 
     def _scaled(self, table: dict, sc: Scales, power: int):
-        sig = {"mag": sc.sig_m, "dip": sc.sig_d}
+        sig = {"mag": sc.sig_m} | ({"dip": sc.sig_d} if sc.sig_d is not None else {})  # "dip" sums need σ_dip
         return sum(value / sig[kind] ** power for kind, value in table.items())
 
     def information(self, sc: Scales, prior_h: np.ndarray, sandwich: bool = False) -> np.ndarray:

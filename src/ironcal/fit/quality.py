@@ -115,7 +115,8 @@ def predicted_errors(
         np.hypot(uncertainty.direction_rms_deg(w, g, fit.covariance), np.degrees(np.sqrt(2) * model_error))
     )
     s_i = fit.sin_incl if sin_incl is None else sin_incl
-    bias_deg = None if s_i is None else np.degrees(model_error / np.sqrt(max(1 - s_i**2, 1e-6)))
+    # the model error's heading bias; with no inclination known (and none fitted) it is not counted
+    bias_deg = 0.0 if s_i is None else float(np.degrees(model_error / np.sqrt(max(1 - s_i**2, 1e-6))))
     if gravity_down is not None:
         out["heading_deg_rms"] = float(
             np.hypot(uncertainty.heading_rms_deg(w, g, fit.covariance, down=gravity_down), bias_deg)

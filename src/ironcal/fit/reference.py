@@ -432,6 +432,6 @@ def choose_motor(
         n = int(f.inliers.sum()) / max(f.inflation**2, 1.0)
         fits[name] = f
         scores[name] = 0.0 if x is None else float(-motor_significance(f) + 3 * np.log(n))
-    best = min(scores, key=scores.get)
+    best = min(scores, key=lambda name: scores[name])
     fits[best].bic = {**scores, "n": fits[best].bic.get("n")}
     return fits[best], scores
