@@ -8,10 +8,13 @@ import argparse
 import copy
 import functools
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from ironcal.commands import options as O
 from ironcal.errors import InputError, flag_name
+
+if TYPE_CHECKING:
+    from rich.progress import Progress, TaskID
 
 #: Flagged devices listed at the end (all are in fleet.html and the results table).
 MAX_LISTED = 25
@@ -236,7 +239,9 @@ class _Display:
 
     def __init__(self, out: TextIO, total: int, live: bool):
         self.out, self.total, self.live = out, total, live
-        self.done, self.counts, self.progress, self.task = 0, {"ok": 0, "refused": 0, "error": 0}, None, None
+        self.done, self.counts = 0, {"ok": 0, "refused": 0, "error": 0}
+        self.progress: Progress | None = None  # with its task, once start() made the bar
+        self.task: TaskID | None = None
 
     def start(self, started) -> None:
         where = "local cluster" if started.local else "cluster"
@@ -271,7 +276,7 @@ class _Display:
     def row(self, row: dict) -> None:
         self.done += 1
         self.counts[row["status"]] = self.counts.get(row["status"], 0) + 1
-        if self.progress is not None:
+        if self.progress is not None and self.task is not None:
             self.progress.update(self.task, advance=1, description=self._describe())
 
     def stop(self) -> None:

@@ -68,7 +68,7 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
     )
     result = export(cal, args.to, opts)
     if target is None:
-        if result.binary:
+        if isinstance(result.content, bytes):  # result.binary, spelled so that the type narrows
             raise InputError(f"{args.to} is a binary file", where="--to", hint="give -o FILE")
         out.write(result.content)
         marker = FORMATS[args.to].comment

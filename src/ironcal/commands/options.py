@@ -222,8 +222,8 @@ def read_input(args: argparse.Namespace, path: str | None = None):
     )
 
 
-def add_accel_file(p: argparse.ArgumentParser) -> None:
-    """--accel FILE: the accelerometer of the same run in a second file."""
+def add_accel_file(p: argparse._ActionsContainer) -> None:
+    """--accel FILE (on a parser or an argument group): the accelerometer of the same run in a second file."""
     p.add_argument(
         "--accel",
         metavar="FILE",

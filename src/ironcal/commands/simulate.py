@@ -244,6 +244,7 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
     from ironcal.atomic import check_output_path
     from ironcal.recording import write_recording
     from ironcal.sim import Motion, preset_sensor, simulate, truth_path_for, write_truth
+    from ironcal.sim.simulation import fresh_seed
 
     _check(args)
     if args.fleet is not None:
@@ -251,7 +252,7 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
     csv_path = check_output_path(args.output, force=args.force)
     truth_path = check_output_path(truth_path_for(csv_path), force=args.force)
     motion = _motion(args)
-    seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**63)
+    seed = args.seed if args.seed is not None else fresh_seed()
     field = np.array(args.field_ned, dtype=float)
     vehicle = None
     if args.motion == "flight":
@@ -296,8 +297,9 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
 def _fleet(args: argparse.Namespace, out: TextIO) -> int:
     """--fleet N: the production fleet of :mod:`ironcal.fleet.simulate` and its truth."""
     from ironcal.fleet.simulate import TRUTH_FILE, write_fleet
+    from ironcal.sim.simulation import fresh_seed
 
-    seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**63)
+    seed = args.seed if args.seed is not None else fresh_seed()
     defects = min(FLEET_DEFECTS, args.fleet // 4) if args.defects is None else args.defects
     motion = _motion(args)
     try:

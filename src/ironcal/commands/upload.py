@@ -103,6 +103,7 @@ def _run_motioncal(args: argparse.Namespace, out: TextIO) -> int:
 
     cal = Calibration.load(args.calibration)
     result = export(cal, "motioncal", Options(source=args.calibration))
+    assert isinstance(result.content, bytes)  # the motioncal writer makes the binary packet
     values = mc.decode(result.content)
     port = open_port(args.port, args.baud)
     try:

@@ -56,6 +56,8 @@ def read(data: bytes, opts: ImportOptions) -> Calibration:
             where=opts.source,
             hint="give the JSON its saveCalibration() wrote",
         )
+    hard: np.ndarray | None
+    soft: np.ndarray | None
     try:
         hard = np.array(doc["mag_hardiron"], dtype=float)
         soft = np.array(doc.get("mag_softiron", [1, 0, 0, 0, 1, 0, 0, 0, 1]), dtype=float)
@@ -63,7 +65,7 @@ def read(data: bytes, opts: ImportOptions) -> Calibration:
     except (TypeError, ValueError):
         hard = soft = None
         field = 0.0
-    if hard is None or hard.shape != (3,) or soft.shape != (9,):
+    if hard is None or soft is None or hard.shape != (3,) or soft.shape != (9,):
         raise InputError(
             "mag_hardiron must hold 3 numbers and mag_softiron 9", where=opts.source, hint="the file is damaged"
         )

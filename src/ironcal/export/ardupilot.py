@@ -280,7 +280,7 @@ def read(data: bytes, opts: ImportOptions) -> Calibration:
     w = correct(values, instance, np.eye(3)) - zero
     matrix = w.T
     offset = -np.linalg.solve(matrix, zero)
-    extra = {"instance": instance}
+    extra: dict[str, object] = {"instance": instance}
     mot = [values.get(f"{n['MOT']}_{a}") for a in "XYZ"]
     motct = int(values.get("COMPASS_MOTCT", 0))
     if motct in (1, 2) and all(v is not None for v in mot) and any(mot):

@@ -65,7 +65,7 @@ def imported(
         raise InputError(
             f"{fmt} stores no field magnitude", where=opts.source, hint="give the local field with --field (µT)"
         )
-    record = {"format": fmt, "file": opts.source, "field_norm": field_source}
+    record: dict[str, str | bool | None] = {"format": fmt, "file": opts.source, "field_norm": field_source}
     if field_source.startswith("assumed"):
         record["field_norm_assumed"] = True
     extra = dict(extra or {})

@@ -80,6 +80,7 @@ def write(cal: Calibration, opts: Options) -> Exported:
             hint="export a calibration fitted without a mirrored --axes map; fix the sign where the sensor is read",
         )
     s = split.shape
+    assert split.value is not None  # split_table always picks an entry of the table
     values: dict[str, float | int] = {
         p + "XOFF": c.offset[0],
         p + "YOFF": c.offset[1],

@@ -110,7 +110,8 @@ def read_manifest(path: str | os.PathLike, columns: Collection[str]) -> list[Man
             where=f"{p}:{header_line}",
             hint=f"columns: device_id, path and the options of `ironcal fit` ({', '.join(sorted(allowed))})",
         )
-    rows, seen = [], {}
+    rows: list[ManifestRow] = []
+    seen: dict[str, int] = {}  # device id: line
     for number, cells in zip([n for n, _ in lines[1:]], csv.reader([line for _, line in lines[1:]])):
         where = f"{p}:{number}"
         if len(cells) != len(header):
@@ -176,7 +177,7 @@ def device_ids(paths: list[Path]) -> list[str]:
     root = Path(os.path.commonpath([str(r.parent) for r in resolved])) if repeated else None
     ids = []
     for p, r in zip(paths, resolved):
-        if p.stem in repeated:
+        if root is not None and p.stem in repeated:  # root is set whenever a name repeats
             name = "__".join(r.relative_to(root).with_suffix("").parts)
         else:
             name = p.stem

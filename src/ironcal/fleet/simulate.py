@@ -163,6 +163,7 @@ def simulate_fleet(
         offset, matrix = truth.offset_uT, truth.matrix
         detail = ""
         if defect == "magnetised_part":
+            assert extra is not None  # drawn above for this defect
             detail = f"extra hard iron {np.round(extra, 1).tolist()} uT"
         elif defect == "swapped_axes":
             swap = [1, 0, 2]

@@ -15,7 +15,7 @@ import threading
 import webbrowser
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from aiohttp import web
 
@@ -25,6 +25,10 @@ from ironcal.live.link import SerialLink
 from ironcal.live.samples import Samples
 from ironcal.live.server import LiveServer
 from ironcal.serial.acquire import open_port
+from ironcal.serial.formats import PlainSpec
+
+if TYPE_CHECKING:
+    from ironcal.pipeline import FitOptions
 
 LOOPBACK = ("127.0.0.1", "::1")
 WILDCARDS = ("0.0.0.0", "::", "")
@@ -40,8 +44,8 @@ class LiveOptions:
     sim: bool
     baud: int
     fmt: str
-    plain: object
-    fit: object
+    plain: PlainSpec | None
+    fit: "FitOptions"
     http_port: int
     host: str | None
     output_dir: Path
@@ -96,7 +100,7 @@ def allowed_names(host: str | None) -> list[str]:
     hostname = socket.gethostname()
     names += [hostname, socket.getfqdn()]
     with contextlib.suppress(OSError):
-        names += [info[4][0] for info in socket.getaddrinfo(hostname, None)]
+        names += [str(info[4][0]) for info in socket.getaddrinfo(hostname, None)]  # typed str | int
     return names
 
 
@@ -129,14 +133,16 @@ async def _serve(opts: LiveOptions, out: TextIO) -> dict:
 
     board = None
     port_obj = None
-    path = opts.port
     if opts.sim:
         board = SimulatedBoard()
         board.start()
         path = board.path
         say(f"simulated board on {path}")
-    elif Path(path).exists():
-        port_obj = open_port(path, opts.baud)
+    else:
+        assert opts.port is not None  # serve() refuses neither --port nor --sim
+        path = opts.port
+        if Path(path).exists():
+            port_obj = open_port(path, opts.baud)
     samples = Samples()
     link = SerialLink(path, opts.baud, opts.fmt, opts.plain, samples, opts.output_dir, port=port_obj, on_event=say)
     fitter = Fitter(opts.fit)

@@ -17,6 +17,10 @@ import multiprocessing
 import os
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ironcal.calibration import Calibration
 
 #: Samples given to a fit at most (evenly spaced over the session): a few seconds of one core.
 MAX_FIT_SAMPLES = 4000
@@ -69,7 +73,7 @@ class FitResult:
     duration_s: float
     cpu_s: float
     finished: float
-    calibration: object | None = None
+    calibration: "Calibration | None" = None
     error: str | None = None
     hint: str | None = None
 
@@ -207,6 +211,7 @@ class Fitter:
     async def _submit(self, rec) -> tuple:
         self.start()
         worker = self._worker
+        assert worker is not None  # start() made one
         try:
             outcome = await asyncio.get_running_loop().run_in_executor(None, worker.run, rec, self.options)
         except (EOFError, OSError):

@@ -181,7 +181,9 @@ class SerialLink:
                 "stop the recording before sending to a MotionCal board: the lines it streams while it echoes "
                 "the calibration would not be recorded"
             )
-        values = mc.decode(export(cal, "motioncal").content)
+        packet = export(cal, "motioncal").content
+        assert isinstance(packet, bytes)  # the motioncal writer makes the binary packet
+        values = mc.decode(packet)
         result = mc.upload(rec.port, values, self.path)
         self.event(f"calibration sent as MotionCal's packet; the board echoed it ({result.attempts} packet(s))")
         sent = {

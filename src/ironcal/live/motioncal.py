@@ -39,7 +39,7 @@ CAP_LAT = float(np.arcsin(0.98))
 TEMPERATE_LAT = float(np.arcsin(0.68))
 #: Regions per band, from north to south, and the latitude of each band's ideal points (radians).
 BAND_REGIONS = (1, 15, 34, 34, 15, 1)
-BAND_LAT = (np.pi / 2, (CAP_LAT + TEMPERATE_LAT) / 2, TEMPERATE_LAT / 2)
+BAND_LAT: tuple[float, ...] = (np.pi / 2, (CAP_LAT + TEMPERATE_LAT) / 2, TEMPERATE_LAT / 2)
 BAND_LAT = (*BAND_LAT, -BAND_LAT[2], -BAND_LAT[1], -BAND_LAT[0])
 N_REGIONS = sum(BAND_REGIONS)  # 100
 #: Penalty of a region holding 0, 1 or 2 samples in the gaps figure.

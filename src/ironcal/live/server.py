@@ -320,7 +320,7 @@ class LiveServer:
         basis = state.fit_basis(fit) or state.sphere_basis(rows.mag[~rows.hofl])
         tracker_last = rec.tracker.last if rec is not None else None
         hello = rec.decoder.hello if rec is not None else None
-        frame = fit.calibration.extra.get("frame") if fit is not None else None
+        frame = fit.calibration.extra.get("frame") if fit is not None and fit.calibration is not None else None
         self._figures = state.figures_json(rows, basis, tracker_last if len(rows.index) else None, hello, frame)
         self._figures["basis"] = None if basis is None else basis.kind
         self._figures_key, self._figures_at = key, now
@@ -421,8 +421,9 @@ class LiveServer:
     async def api_save(self, request: web.Request) -> web.Response:
         if not self._controls(request):
             return self._refuse_viewer()
-        cal = self._shown_calibration()
-        if cal is None:
+        fit = self.fitter.shown
+        cal = None if fit is None else fit.calibration
+        if fit is None or cal is None:
             return _error(409, "no fit yet: nothing to save", "turn the device until a fit appears, or press Fit now")
         path = self._name("calibration", ".json")
         try:
@@ -432,9 +433,7 @@ class LiveServer:
             return _error(500, message, hint)
         self.saved.append(str(path))
         self.on_event(f"saved the calibration to {path}")
-        return web.json_response(
-            {"path": str(path), "download": "/api/download/calibration", "fit_id": self.fitter.shown.id}
-        )
+        return web.json_response({"path": str(path), "download": "/api/download/calibration", "fit_id": fit.id})
 
     async def api_send(self, request: web.Request) -> web.Response:
         if not self._controls(request):

@@ -123,6 +123,8 @@ def heading_json(last: Rows, basis: Basis | None, fit: FitResult | None, hello) 
     """The tilt-compensated magnetic heading of the newest sample (needs a fit and an accelerometer)."""
     if basis is None or basis.kind != "fit" or last.accel is None or len(last.index) == 0:
         return None
+    if fit is None or fit.calibration is None:  # never with a "fit" basis: it is made from this fit
+        return None
     to_accel, axes = in_accel_axes(basis, fit, hello)
     w = basis.apply(last.mag[-1:]) @ to_accel.T
     h = tilt_compensated(w, last.accel[-1:])
@@ -169,7 +171,7 @@ def figures_json(rows: Rows, basis: Basis | None, tracker_last, hello, frame: st
     out["empty_cells"] = [] if cov is None else [int(i) for i in cov.empty]
     out["cell_counts"] = None if cov is None else [int(c) for c in cov.counts]
     mc = motioncal.figures(basis.apply(mag), basis.radius) if basis is not None and len(mag) else None
-    out["motioncal"] = None if mc is None else {**mc.to_dict(), "basis": basis.kind}
+    out["motioncal"] = None if mc is None or basis is None else {**mc.to_dict(), "basis": basis.kind}
     return out
 
 

@@ -13,6 +13,7 @@ the first and the end of the last such interval the log records.
 
 import math
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
@@ -98,9 +99,7 @@ def _nearest(stream: Stream, t: np.ndarray) -> tuple[np.ndarray, float]:
     return stream.values[idx, 0], float(np.max(np.abs(stream.t[idx] - t))) if len(t) else 0.0
 
 
-def _stream_info(s: Stream | None) -> dict | None:
-    if s is None:
-        return None
+def _stream_info(s: Stream) -> dict[str, Any]:
     return {
         "name": s.name,
         "n_samples": len(s.t),
@@ -128,7 +127,7 @@ def build_recording(data: LogData, *, instance: int | None = None, time_from=Non
         )
     t = mag.t[keep]
     values = mag.values[keep]
-    meta = {
+    meta: dict[str, Any] = {
         "format": data.format,
         "autopilot": data.autopilot,
         "firmware": data.firmware,

@@ -112,6 +112,7 @@ def nearest_rotation(matrix: np.ndarray, autopilot: str) -> tuple[StandardRotati
         angle = np.degrees(Rotation.from_matrix(matrix @ r.matrix.T).magnitude())
         if angle < best_angle - 1e-9:
             best, best_angle = r, angle
+    assert best is not None  # rotations() is never empty and every angle is below inf
     return best, float(best_angle), matrix @ best.matrix.T
 
 
@@ -173,10 +174,11 @@ def px4_calibration(params: dict, index: int, external: bool | None = None) -> A
     rot = int(_get(params, pre + "ROT", -1))
     is_external = rot >= 0 if external is None else external
     code = rot if is_external else int(_get(params, "SENS_BOARD_ROT", 0))
+    rotation_code: int | None = code
     try:
         r_mount = rotation_matrix("PX4", max(code, 0))
     except KeyError:
-        r_mount, code = np.eye(3), None
+        r_mount, rotation_code = np.eye(3), None
     level = euler_matrix(*(_get(params, f"SENS_BOARD_{a}_OFF", 0.0) for a in "XYZ"))
     matrix = level @ r_mount @ s
     comp_type = int(_get(params, "CAL_MAG_COMP_TYP", 0))
@@ -189,7 +191,7 @@ def px4_calibration(params: dict, index: int, external: bool | None = None) -> A
     used = {
         k: v for k, v in params.items() if k.startswith(pre) or k.startswith("SENS_BOARD_") or k == "CAL_MAG_COMP_TYP"
     }
-    return AppliedCalibration("PX4", matrix, offset, motor, channel, used, code, f"CAL_MAG{index}")
+    return AppliedCalibration("PX4", matrix, offset, motor, channel, used, rotation_code, f"CAL_MAG{index}")
 
 
 def ardupilot_calibration(params: dict, instance: int, new_order: bool = True) -> AppliedCalibration:
@@ -208,10 +210,11 @@ def ardupilot_calibration(params: dict, instance: int, new_order: bool = True) -
         m = m * scale
     external = _get(params, "COMPASS_EXTERNAL" if instance == 0 else f"COMPASS_EXTERN{instance + 1}", 0.0) > 0
     code = int(_get(params, f"COMPASS_ORIENT{n}", 0.0)) if external else int(_get(params, "AHRS_ORIENTATION", 0.0))
+    rotation_code: int | None = code
     try:
         r_orient = rotation_matrix("ArduPilot", code)
     except KeyError:
-        r_orient, code = np.eye(3), None
+        r_orient, rotation_code = np.eye(3), None
     mot = np.array([_get(params, f"COMPASS_MOT{n}_{a}", 0.0) for a in "XYZ"])
     motct = int(_get(params, "COMPASS_MOTCT", 0.0))
     channel = {1: "throttle", 2: "current"}.get(motct)
@@ -225,6 +228,6 @@ def ardupilot_calibration(params: dict, instance: int, new_order: bool = True) -
         motor,
         channel,
         used,
-        code,
+        rotation_code,
         f"compass {instance + 1}" + ("" if new_order else " (motor compensation before the matrix, before 4.0)"),
     )

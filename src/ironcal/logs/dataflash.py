@@ -232,7 +232,7 @@ def _start_utc(msgs: dict) -> datetime | None:
 def read(path: str) -> LogData:
     """Read an ArduPilot DataFlash log (see the module docstring); raises InputError when it cannot be read."""
     msgs = _collect(_open(path), path)
-    params = {}
+    params: dict[str, float] = {}
     for m in msgs.get("PARM", []):
         params.setdefault(str(m.Name), float(m.Value))  # the value in force when logging started
     firmware, version = _version(msgs)

@@ -210,6 +210,7 @@ def build_report(
     else:
         notes.append("no accelerometer in the recording: no heading figure")
 
+    gyro = rec.gyro_dps()
     dynamic = dynamic_analysis(
         _raw_in_accel_axes(raw, cal)[usable],
         cal_v[usable],
@@ -217,7 +218,7 @@ def build_report(
         outp,
         None if accel is None else accel[usable],
         None if true_h is None else true_h[usable],
-        gyro_dps=None if rec.gyro_dps() is None else rec.gyro_dps()[usable],
+        gyro_dps=None if gyro is None else gyro[usable],
     )
     flight = add_flight_part(report, rec, cal, raw, notes)
     summary = {

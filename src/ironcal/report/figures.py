@@ -12,6 +12,7 @@ line and histogram plots use every sample.
 
 import io
 from contextlib import contextmanager
+from typing import TYPE_CHECKING, Literal, cast
 
 import numpy as np
 from matplotlib import rc_context
@@ -24,6 +25,9 @@ from matplotlib.ticker import MaxNLocator
 from ironcal.heading import angle_difference_deg
 from ironcal.noise import FLICKER_FLOOR_FACTOR
 from ironcal.vectors import row_norms
+
+if TYPE_CHECKING:
+    from mpl_toolkits.mplot3d.axes3d import Axes3D
 
 BEFORE = "#E69F00"
 AFTER = "#0072B2"
@@ -63,7 +67,7 @@ def _style():
         yield
 
 
-def _figure(height: float, layout: str | None = "constrained") -> Figure:
+def _figure(height: float, layout: Literal["constrained", "compressed", "tight"] | None = "constrained") -> Figure:
     fig = Figure(figsize=(WIDTH_IN, height), dpi=DPI, layout=layout)
     FigureCanvasAgg(fig)
     return fig
@@ -126,7 +130,7 @@ def _scatter3d(
     surface_label: str,
 ) -> Figure:
     idx = subsample(len(points), MAX_SCATTER_3D)
-    ax = fig.add_axes((0.0, 0.0, 1.0, 0.9), projection="3d")
+    ax = cast("Axes3D", fig.add_axes((0.0, 0.0, 1.0, 0.9), projection="3d"))  # typed as plain Axes
     if surface.ndim == 2:  # a curve (k, 3)
         ax.plot(surface[:, 0], surface[:, 1], surface[:, 2], color=TRUTH, linewidth=1.2, label=surface_label)
     else:  # a surface (n_lat, n_lon, 3)
@@ -315,9 +319,9 @@ def residual_map_figure(calibrated: np.ndarray, field_norm: float, units: str, f
         return fig
 
 
-def _cell_polygons(cells) -> list[np.ndarray]:
-    """Outline (k, 2) of each cell of a :class:`~ironcal.coverage.SphereCells` in (azimuth, elevation)
-    radians, azimuth in [-pi, pi]; a cell crossing azimuth pi is split in two (same index twice)."""
+def _cell_polygons(cells) -> list[list[np.ndarray]]:
+    """Outlines (k, 2) of each cell of a :class:`~ironcal.coverage.SphereCells` in (azimuth, elevation)
+    radians, azimuth in [-pi, pi]: one, or two for a cell crossing azimuth pi (split in two)."""
     out = []
     lat = np.arcsin(np.clip(cells.z_edges, -1, 1))
     for zone, n in enumerate(cells.sectors):

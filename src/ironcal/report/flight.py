@@ -121,7 +121,7 @@ def add_flight_part(report, rec: Recording, cal: Calibration, raw: np.ndarray, n
     norm = float(np.linalg.norm(f_ned))
     b_after = np.linalg.norm(after, axis=1) - norm
     b_without = np.linalg.norm(after - motor, axis=1) - norm
-    if x is not None:
+    if x is not None and channel is not None:  # _motor gives both or neither
         units = "A" if channel == "current" else "0-1"
         report.add(
             "flight_field_vs_motor",

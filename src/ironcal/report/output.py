@@ -270,6 +270,8 @@ def render(report: Report, interactive: bool = False) -> tuple[str, dict[str, by
     if interactive:
         from ironcal.report.interactive import rotatable_figures
 
+        if report.points is None:
+            raise ValueError("the rotatable figures need the report's points (build_report sets them)")
         sections.append(("Rotatable 3-D figures", rotatable_figures(report.points, cal)))
     sections.append(("Figures", "".join(H.figure(pngs[n], c, n) for n, c, _ in report.figures)))
     sections.append(("Notes", "<ul>" + "".join(f"<li>{H.esc(n)}</li>" for n in s["notes"]) + "</ul>"))

@@ -148,9 +148,11 @@ class CsvSink:
         self._force = force
         dest = Path(os.path.realpath(self.path))
         try:
-            self._fd, self._tmp = temporary_file(dest, ".partial")
+            fd, tmp = temporary_file(dest, ".partial")
         except OSError as exc:
             raise write_error(exc, self.path, "nothing was written") from None
+        self._fd = fd
+        self._tmp: Path | None = tmp  # None once published
         os.fchmod(self._fd, new_file_mode(dest))
         self._dest = dest
         self._comments = comments
@@ -201,13 +203,15 @@ class CsvSink:
 
     def _publish(self) -> None:
         """Give the temporary (now holding the header and the first sample) the output's name."""
+        tmp = self._tmp
+        assert tmp is not None  # called only before the first publication
         with signals_deferred():
             try:
                 if self._force:
-                    os.replace(self._tmp, self._dest)
+                    os.replace(tmp, self._dest)
                 else:  # a link fails if the name was taken meanwhile: nothing is overwritten
-                    os.link(self._tmp, self._dest)
-                    os.unlink(self._tmp)
+                    os.link(tmp, self._dest)
+                    os.unlink(tmp)
             except FileExistsError:
                 self.failed = OutputError(
                     "output file already exists (created while recording started); nothing was written",
@@ -218,7 +222,7 @@ class CsvSink:
             except OSError as exc:
                 self.failed = write_error(exc, self.path, self._kept())
                 raise self.failed from None
-            release(self._tmp)
+            release(tmp)
             self._tmp = None
 
     def write(self, r: Reading, mag_units: str, extra_comments: list[str]) -> None:
@@ -315,6 +319,7 @@ class CoverageTracker:
         if solution is None or not np.all(np.isfinite(solution)) or np.linalg.cond(self._ata) > 1e12:
             pts = self._points[: self._n]
             return (pts.min(axis=0) + pts.max(axis=0)) / 2
+        assert self._origin is not None  # set by the first add(), and there were at least 10
         return self._origin + solution[:3]
 
     def update(self) -> tuple[Coverage, TurnHint | None] | None:

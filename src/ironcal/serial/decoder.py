@@ -201,6 +201,7 @@ class StreamDecoder:
         out.append(self._reading(s, self._t_us, self._seq))
 
     def _reading(self, s: P.Sample, t_us: int, seq: int) -> Reading:
+        assert self.hello is not None  # samples before the HELLO wait in _pending
         units = P.physical(s, self.hello)
         return Reading(
             t=t_us / 1e6,

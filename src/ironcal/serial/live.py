@@ -31,7 +31,7 @@ def panel(title: str, rows: list[tuple[str, str]], cov: Coverage | None) -> Pane
     table.add_column()
     for label, text in rows:
         table.add_row(label, text)
-    parts = [table]
+    parts: list[Table | Text] = [table]
     if cov is not None:
         parts.append(
             Text(
@@ -54,9 +54,10 @@ def render(recorder: Recorder) -> Panel:
     """The panel for the recorder's current state."""
     s, c = recorder.status, recorder.decoder.counts
     elapsed = recorder.clock() - s.started
+    saved = f"  -> {recorder.sink.path}" if recorder.sink is not None else ""  # None: counted, not written
     rows = [
         ("port", f"{s.port}  ({recorder.decoder.format or 'recognising format...'})"),
-        ("recorded", f"{s.recorded} samples in {elapsed:.0f} s, {s.rate_hz:.1f} Hz  -> {recorder.sink.path}"),
+        ("recorded", f"{s.recorded} samples in {elapsed:.0f} s, {s.rate_hz:.1f} Hz{saved}"),
         ("lost", f"corrupt lines {c.corrupt}, missing samples {c.missing}, garbage bytes {c.garbage_bytes}"),
         *coverage_rows(recorder.tracker, s.coverage_pct, s.hint),
     ]

@@ -112,7 +112,7 @@ def decode(packet: bytes, where: str = "<packet>") -> PacketValues:
     w = np.zeros((3, 3))
     for (i, j), x in zip(SOFT_IRON_ORDER, v[10:16]):
         w[i, j] = w[j, i] = x
-    return PacketValues(v[0:3], v[3:6], v[6:9], v[9], tuple(tuple(float(x) for x in row) for row in w))
+    return PacketValues(v[0:3], v[3:6], v[6:9], v[9], tuple((float(r[0]), float(r[1]), float(r[2])) for r in w))
 
 
 @dataclass(frozen=True)

@@ -204,6 +204,7 @@ class MotionGenerator:
             rate = _body_rate_dps(attitude, self.rate_hz)
             return Trajectory(t, attitude, rate, still.copy(), throttle)
         if m.kind == "static":
+            assert self._attitude is not None  # set in __init__ for static motion
             attitude = Rotation.from_quat(np.tile(self._attitude.as_quat(), (n, 1)))
         elif m.kind == "sphere":
             attitude = uniform_rotations(n, self._rng)
@@ -225,6 +226,7 @@ class MotionGenerator:
         rate = np.divide(rate * top * np.tanh(norm / top), norm, out=np.zeros_like(rate), where=norm > 0)
         steps = Rotation.from_rotvec(np.radians(rate) / self.rate_hz).as_quat()  # body frame, R[k]^T R[k+1]
         first = self._attitude
+        assert first is not None  # set in __init__ for hand motion
         path = Rotation.from_quat(_quat_mul(first.as_quat().T, _prefix_products(steps).T).T)  # R[k+1], k < n
         self._attitude = path[-1:]
         attitude = Rotation.concatenate([first, path[:-1]]) if n > 1 else first

@@ -108,6 +108,13 @@ class Truth:
         }
 
 
+def fresh_seed() -> int:
+    """A fresh seed (0 .. 2**63 - 1) drawn from the operating system's entropy."""
+    entropy = np.random.SeedSequence().entropy
+    assert isinstance(entropy, int)  # drawn afresh when no entropy is given; the stubs also allow a sequence
+    return entropy % 2**63
+
+
 def _outliers(n: int, fraction: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Indices (K,) of outlier samples and their spikes (K, 3) in uT."""
     k = int(round(fraction * n))
@@ -146,7 +153,7 @@ class Simulator:
         if not 0.0 <= outliers <= MAX_OUTLIER_FRACTION:
             raise ValueError(f"outlier fraction must be between 0 and {MAX_OUTLIER_FRACTION}, not {outliers}")
         if seed is None:
-            seed = int(np.random.SeedSequence().entropy % 2**63)
+            seed = fresh_seed()
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, not {seed!r}")
         motion_rng, self._noise_rng, self._imu_rng, self._outlier_rng, self._vehicle_rng = (
@@ -178,7 +185,7 @@ class Simulator:
         mag, counts, hofl = sensor.adc.measure(raw)
         accel, gyro, temp = sensor.imu.measure(path.specific_force_g(), path.rate_body_dps, self._imu_rng)
         flight = {}
-        if ekf is not None:
+        if vehicle is not None and ekf is not None:  # ekf is set only with a vehicle
             flight = {
                 "attitude": ekf.as_quat()[:, [3, 0, 1, 2]],
                 "position": np.tile(np.asarray(vehicle.place, dtype=float), (len(raw), 1)),
