@@ -23,7 +23,8 @@ from hypothesis import strategies as st
 
 from ironcal.cli import main
 
-NON_FINITE = re.compile(r"(?<![A-Za-z])(nan|inf|infinity)(?![A-Za-z])", re.IGNORECASE)
+#: A non-finite number as Python and numpy print one (prose says "NaN", as in "written as NaN").
+NON_FINITE = re.compile(r"(?<![A-Za-z])-?(nan|inf)(?![A-Za-z])")
 #: The budget of examples is fixed; IRONCAL_FUZZ_SCALE=20 explores twenty times as many (a deep run by hand).
 SCALE = float(os.environ.get("IRONCAL_FUZZ_SCALE", "1"))
 FUZZ = settings(max_examples=int(40 * SCALE), deadline=None, suppress_health_check=[HealthCheck.too_slow])

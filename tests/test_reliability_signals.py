@@ -24,8 +24,10 @@ from pty_device import DeviceThread
 
 SIGNALS = {"SIGINT": signal.SIGINT, "SIGTERM": signal.SIGTERM, "SIGHUP": signal.SIGHUP}
 
-#: Runs ironcal's command line with a trigger: ``when`` is "import" (the first import of numpy) or "write"
-#: (after the first block of rows written), ``signum`` the signal sent to the process itself then.
+#: Runs ironcal's command line with a trigger: ``when`` is "import" (the first import of numpy),
+#: "import-cli" (the import of ironcal.cli, before its main can catch anything) or "write" (after the first
+#: block of rows written), ``signum`` the signal sent to the process itself then. ``entry``: "main"
+#: (ironcal.cli.main), "-m" (python -m ironcal) or "script" (what the installed ``ironcal`` script runs).
 _RUNNER = """
 import os, sys
 when, signum, entry, argv = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4:]
@@ -33,11 +35,12 @@ when, signum, entry, argv = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv
 def fire():
     os.kill(os.getpid(), signum)
 
-if when == "import":
+if when in ("import", "import-cli"):
+    module = "numpy" if when == "import" else "ironcal.cli"
     class Trigger:
         fired = False
         def find_spec(self, name, path=None, target=None):
-            if name == "numpy" and not Trigger.fired:
+            if name == module and not Trigger.fired:
                 Trigger.fired = True
                 fire()
             return None
@@ -55,6 +58,10 @@ if entry == "-m":
     import runpy
     sys.argv = ["ironcal", *argv]
     runpy.run_module("ironcal", run_name="__main__")
+elif entry == "script":
+    from ironcal.console import run
+    sys.argv = ["ironcal", *argv]
+    raise SystemExit(run())
 else:
     from ironcal.cli import main
     raise SystemExit(main(argv))
@@ -86,6 +93,20 @@ def test_a_signal_during_start_up_exits_130_with_one_line(tmp_path, name):
 def test_ctrl_c_while_python_m_ironcal_imports_its_command_line_exits_130(tmp_path):
     p = run("import", signal.SIGINT, "--version", entry="-m")
     interrupted(p)
+
+
+@pytest.mark.parametrize("name", SIGNALS)
+@pytest.mark.parametrize("entry", ["script", "-m"])
+def test_a_signal_while_the_program_imports_its_command_line_exits_130(tmp_path, name, entry):
+    p = run("import-cli", SIGNALS[name], "--version", entry=entry)
+    interrupted(p)
+
+
+def test_the_installed_script_starts_where_the_signals_are_handled():
+    from importlib.metadata import entry_points
+
+    (script,) = [e for e in entry_points(group="console_scripts") if e.name == "ironcal"]
+    assert script.value == "ironcal.console:run"
 
 
 @pytest.mark.parametrize("name", SIGNALS)

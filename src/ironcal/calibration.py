@@ -265,7 +265,15 @@ class Calibration:
         if not p.is_file():
             raise InputError("calibration file not found", where=str(p))
         try:
-            doc = json.loads(p.read_text(encoding="utf-8-sig"))
+            text = p.read_text(encoding="utf-8-sig")
+            doc = json.loads(text, parse_constant=_refuse_constant)
+        except _NotJsonNumber as exc:
+            line, column = _position(text, exc.name)
+            raise InputError(
+                f"not valid JSON: {exc.name} is not a JSON number (a value that was not finite was written)",
+                where=f"{p}:{line}:{column}",
+                hint="fit the recording again, or repair the file",
+            ) from None
         except json.JSONDecodeError as exc:
             raise InputError(f"not valid JSON: {exc.msg}", where=f"{p}:{exc.lineno}:{exc.colno}") from None
         except UnicodeDecodeError:
@@ -281,6 +289,29 @@ class Calibration:
         except OSError as exc:
             raise InputError(f"cannot read the file: {exc.strerror}", where=str(p)) from None
         return cls.from_dict(doc, where=str(p))
+
+
+class _NotJsonNumber(ValueError):
+    """NaN, Infinity or -Infinity in a file: Python's json reads them, JSON has no such numbers."""
+
+    def __init__(self, name: str):
+        super().__init__(name)
+        self.name = name
+
+
+def _refuse_constant(name: str):
+    raise _NotJsonNumber(name)
+
+
+def _position(text: str, name: str) -> tuple[int, int]:
+    """Line and column (1-based) of the first ``name`` outside a string in ``text`` (1, 1 if not found)."""
+    import re
+
+    match = re.search(rf'(?<![\w"]){re.escape(name)}(?![\w"])', text)
+    if match is None:
+        return 1, 1
+    line = text.count("\n", 0, match.start()) + 1
+    return line, match.start() - (text.rfind("\n", 0, match.start()) + 1) + 1
 
 
 #: Readings in counts a calibration must turn into finite values: a 20-bit ADC's (in physical units, the

@@ -212,7 +212,9 @@ def recording_cutoff(
                 where=still.source,
                 hint="use recordings in the same units ({param:mag_units})",
             )
-        noise = static_noise(still.mag, still_rate_hz or rate_hz, still.mag_units, where=still.source)
+        noise = static_noise(
+            still.mag, still_rate_hz or rate_hz, still.mag_units, where=still.source, line_numbers=still.line_numbers
+        )
         noise_std = np.array([a.white_std for a in noise.axes])
         min_cutoff = max((0.443 / a.bias_tau_s for a in noise.axes if a.bias_resolved), default=0.0)
         source = f"measured on {still.source}"

@@ -200,17 +200,25 @@ def bias_point(adev: np.ndarray, err: np.ndarray) -> tuple[int, bool]:
     return int(np.argmin(adev)), False
 
 
-def static_noise(mag: np.ndarray, rate_hz: float, units: str, step=None, where: str | None = None) -> StaticNoise:
+def static_noise(
+    mag: np.ndarray,
+    rate_hz: float,
+    units: str,
+    step=None,
+    where: str | None = None,
+    line_numbers: np.ndarray | None = None,
+) -> StaticNoise:
     """Static analysis of still samples ``mag`` (N, 3) in ``units`` at ``rate_hz`` Hz.
 
     ``step`` is the quantisation step (scalar or (3,), ``units``); when None it is read off the
     data by :func:`quantisation_step` (and stays None if the data are not on a grid). An axis whose
-    samples (almost) never change has no measurable noise: :class:`InputError` (at ``where``).
+    samples (almost) never change has no measurable noise: :class:`InputError` (at ``where``), and so
+    are extreme samples (named by their ``line_numbers`` (N,) in the file when given).
     """
     from ironcal.fit.extreme import refuse_extreme
 
     mag = np.asarray(mag, dtype=float)
-    refuse_extreme(mag, units, "a noise analysis needs every sample of the still recording", where)
+    refuse_extreme(mag, units, "a noise analysis needs every sample of the still recording", where, line_numbers)
     for i, a in enumerate(AXES):
         changes = int(np.count_nonzero(np.diff(mag[:, i])))
         if changes < 8:

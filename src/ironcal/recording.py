@@ -29,7 +29,7 @@ import math
 import os
 import re
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +39,12 @@ from ironcal.atomic import atomic_write, check_output_path
 from ironcal.csv_write import check_finite, write_table
 from ironcal.errors import InputError, mention
 from ironcal.units import ACCEL_UNITS_G, GYRO_UNITS_DPS, accel_unit, gyro_unit, mag_unit
+
+#: The fields of a :class:`Recording` that hold one value per sample.
+_PER_SAMPLE = (
+    *("mag", "t", "accel", "gyro", "temp", "overflow", "line_numbers"),
+    *("attitude", "position", "current", "throttle"),
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,6 +102,11 @@ class Recording:
 
     def __len__(self) -> int:
         return len(self.mag)
+
+    def subset(self, keep: np.ndarray) -> "Recording":
+        """The samples where ``keep`` (N,) is true (or the rows it indexes), every per-sample field included."""
+        per_sample = [f for f in _PER_SAMPLE if getattr(self, f) is not None]
+        return replace(self, **{f: getattr(self, f)[keep] for f in per_sample})
 
     def gyro_dps(self) -> np.ndarray | None:
         """The rotation rate (N, 3) in deg/s, or None when there is no gyroscope or it is in counts."""

@@ -81,7 +81,7 @@ def gyro_unit(text: str, where: str | None = None) -> str:
     return _lookup(text, _GYRO_ALIASES, "gyroscope", where)
 
 
-def parse_field_ut(text: str, where: str = "--field") -> float:
+def parse_field_ut(text: str, where: str | None = "--field") -> float:
     """Parse a field magnitude such as ``40.4``, ``40.4uT``, ``40401nT`` or ``0.404G``; returns µT.
 
     A bare number is in µT.

@@ -110,7 +110,7 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
     _summary(recorder, out)
     if sink.failed is not None:
         raise sink.failed
-    if recorder.status.port_lost:
+    if recorder.status.port_lost and not recorder.stop_requested:
         raise InputError(
             f"the port was lost and did not come back within {args.retry:g} s; "
             f"the {sink.rows} samples received are saved in {sink.path}",

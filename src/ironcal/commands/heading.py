@@ -74,7 +74,7 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
     if result.n_overflow:
         print(
             f"left out: {result.n_overflow} samples flagged as overflowed (HOFL): their headings and dip are "
-            "written as nan",
+            "written as NaN",
             file=out,
         )
     if result.dip is not None:

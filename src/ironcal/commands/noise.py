@@ -54,7 +54,7 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
     rate = recording_rate_hz(rec, args.rate)
     if len(rec) < 16:
         raise InputError(f"{len(rec)} samples are too few for a noise analysis (need at least 16)", where=rec.source)
-    noise = static_noise(rec.mag, rate, rec.mag_units, step=args.step, where=args.input)
+    noise = static_noise(rec.mag, rate, rec.mag_units, step=args.step, where=args.input, line_numbers=rec.line_numbers)
     rec_filter = recommend_filter(noise, args.bandwidth)
     if rec_filter["cutoff_hz"] is not None:
         lp = design_lowpass(rec_filter["cutoff_hz"], rate)

@@ -12,7 +12,6 @@ the first and the end of the last such interval the log records.
 """
 
 import math
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -171,24 +170,6 @@ def build_recording(data: LogData, *, instance: int | None = None, time_from=Non
     return Recording(mag=values, mag_units=mag.units, t=t, source=data.source, metadata=meta, **extra)
 
 
-def subset(rec: Recording, keep: np.ndarray) -> Recording:
-    """The samples of ``rec`` where ``keep`` (N,) is true, every per-sample field included."""
-    per_sample = (
-        "mag",
-        "t",
-        "accel",
-        "gyro",
-        "temp",
-        "overflow",
-        "line_numbers",
-        "attitude",
-        "position",
-        "current",
-        "throttle",
-    )
-    return replace(rec, **{k: getattr(rec, k)[keep] for k in per_sample if getattr(rec, k) is not None})
-
-
 def select_window(rec: Recording, time_from, time_to) -> Recording:
     """The samples of ``rec`` with ``time_from`` ≤ t ≤ ``time_to`` (seconds on its time column)."""
     if rec.t is None:
@@ -206,4 +187,4 @@ def select_window(rec: Recording, time_from, time_to) -> Recording:
         keep &= cmp(rec.t, bound)
     if not keep.any():
         raise InputError("no sample in the time window ({param:time_from})", where=rec.source)
-    return subset(rec, keep)
+    return rec.subset(keep)

@@ -127,8 +127,17 @@ def build_report(
 ) -> Report:
     """Figures and numbers for ``rec`` calibrated by ``cal``; ``static`` a still recording of the same
     sensor (static analysis); ``truth`` a simulator :class:`~ironcal.sim.Truth` (heading error against
-    it); ``rate_hz`` the sample rate (Hz) of recordings without a time column."""
+    it); ``rate_hz`` the sample rate (Hz) of recordings without a time column. Extreme samples
+    (:mod:`ironcal.fit.extreme`) are left out of every figure and number, with a note saying which."""
+    from ironcal.fit.extreme import extreme_samples
+
     report = Report()
+    true_h = _true_heading(truth, rec)
+    extreme = extreme_samples(rec.mag, rec.mag_units, rec.overflow, rec.source)
+    left_out = [extreme.warning(rec.line_numbers, "every figure and number")] if extreme.count else []
+    if extreme.count:
+        rec = rec.subset(~extreme.mask)
+        true_h = None if true_h is None else true_h[~extreme.mask]
     raw = mag_in(rec, cal.input_units)
     cal_v = cal.apply(raw)
     accel = None if rec.accel is None else calibrated_accel(cal, rec.accel)
@@ -136,10 +145,9 @@ def build_report(
     notes = [
         f"scatter plots draw at most {F.MAX_SCATTER_3D} (3-D) or {F.MAX_SCATTER_MAP} (maps) evenly spaced "
         "samples; line plots and histograms use every sample"
-    ]
+    ] + left_out
     flags = _flags(rec, cal, notes)
     usable = np.ones(len(rec), bool) if rec.overflow is None else ~rec.overflow
-    true_h = _true_heading(truth, rec)
     field_label = cal.extra.get("field", {}).get("source", "calibration")
     if cal.extra.get("horizontal_only"):
         notes.append(
@@ -270,7 +278,7 @@ def _static_part(report: Report, static: Recording, cal: Calibration, rate_hz, b
     raw = mag_in(static, cal.input_units)
     cal_v = cal.apply(raw)
     rate = recording_rate_hz(static, rate_hz)
-    noise_raw = static_noise(raw, rate, cal.input_units, where=static.source)
+    noise_raw = static_noise(raw, rate, cal.input_units, where=static.source, line_numbers=static.line_numbers)
     noise_cal = static_noise(
         cal_v, rate, cal.output_units, where=static.source
     )  # LSB only if the calibration keeps the grid

@@ -220,8 +220,11 @@ def time_series_figure(
     filtered: np.ndarray | None = None,
     filter_label: str = "",
 ) -> Figure:
-    """Each axis over time (s; sample number without times), raw (left) and calibrated (right);
-    ``filtered`` (N, 3, output units), when given, is drawn over the calibrated samples."""
+    """Each axis over time (s; sample number without times, or with times that do not increase or span
+    no finite interval), raw (left) and calibrated (right); ``filtered`` (N, 3, output units), when given, is
+    drawn over the calibrated samples."""
+    if t is not None and not (len(t) and np.isfinite(t[-1] - t[0]) and np.all(np.diff(t) >= 0)):
+        t = None  # no time axis to draw on: the sample number instead
     with _style():
         fig = _figure(6.4)
         axs = fig.subplots(3, 2, sharex=True)

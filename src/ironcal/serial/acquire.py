@@ -558,7 +558,8 @@ class Recorder:
                 except (serial.SerialException, OSError):
                     if self._reconnect():
                         continue
-                    self.status.stopped_by = "the port was lost"
+                    # stopped while waiting for the port: the user's stop, not the port's loss, ends the run
+                    self.status.stopped_by = "interrupted (a signal)" if self.stop_requested else "the port was lost"
                     break
                 now = self.clock()
                 if self.sink is not None:
