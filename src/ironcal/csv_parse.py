@@ -127,7 +127,8 @@ def parse_block(block: bytes, ncols: int, delim: str) -> np.ndarray | None:
     code |= point.view(np.uint8) << np.uint8(7)
     with_e = None
     if exponent is not None:  # the few fields with an exponent: float's, below; zeros (a valid 0) meanwhile
-        with_e = np.unique(np.searchsorted(ends, np.flatnonzero(exponent)))
+        at = np.searchsorted(ends, np.flatnonzero(exponent))  # non-decreasing: unique by neighbours (np.unique
+        with_e = at[np.concatenate(([True], at[1:] != at[:-1]))] if len(at) else at  # would import numpy.ma)
         if len(with_e) > max(len(ends) // 8, 64):
             return None  # mostly exponents: loadtxt is as fast
         for i in with_e.tolist():

@@ -77,3 +77,24 @@ def median(values: np.ndarray) -> np.float64:
     if np.isnan(part[-1]):
         return np.float64(np.nan)
     return part[half] if n % 2 else (part[half - 1] + part[half]) / 2.0
+
+
+def percentile(values: np.ndarray, q: float) -> np.float64:
+    """``numpy.percentile(values, q)`` of a 1-D array, the same number (its default, linear
+    method; nan when one is nan), without importing ``numpy.ma`` (see :func:`median`): a partition at the
+    two ranks around q % of N − 1."""
+    a = np.asarray(values, dtype=float)
+    n = len(a)
+    if a.ndim != 1 or n == 0 or not 0 <= q <= 100:
+        return np.float64(np.percentile(a, q))
+    rank = q / 100.0 * (n - 1)
+    lo = int(np.floor(rank))
+    hi = min(lo + 1, n - 1)
+    part = np.partition(a, sorted({lo, hi, n - 1}))
+    if np.isnan(part[-1]):
+        return np.float64(np.nan)
+    below, above, t = part[lo], part[hi], rank - lo
+    if hi == lo:
+        return np.float64(below)
+    diff = above - below  # numpy's lerp: from the nearer end
+    return np.float64(above - diff * (1.0 - t) if t >= 0.5 else below + diff * t)

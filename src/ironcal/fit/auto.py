@@ -369,7 +369,7 @@ def _estimated_inclination_note(gravity: Gravity, fit: MLFit) -> list[str]:
     f = gravity.force[gravity.usable]
     down = -f / vectors.row_norms(f)[:, None]
     mean = down.mean(axis=0)
-    tilt = float(np.percentile(np.degrees(np.arccos(np.clip(down @ (mean / np.linalg.norm(mean)), -1, 1))), 95))
+    tilt = float(vectors.percentile(np.degrees(np.arccos(np.clip(down @ (mean / np.linalg.norm(mean)), -1, 1))), 95))
     if tilt >= TILT_LIMITED_DEG:
         return []
     incl = np.degrees(np.arcsin(np.clip(_fitted_sin_incl(fit), -1, 1)))

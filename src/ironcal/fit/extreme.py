@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ironcal import vectors
 from ironcal.errors import InputError, mention
 
 #: The widest magnetometer ironcal knows: the AK8963's full scale (4912 µT) at its largest sensitivity
@@ -97,9 +98,9 @@ def extreme_samples(
         return Extreme(np.zeros(n, dtype=bool), np.zeros(3), np.inf, None, units)
     sub = kept[:: max(1, len(kept) // MEDIAN_SAMPLES)]
     with np.errstate(over="ignore", invalid="ignore"):
-        centre = np.median(sub, axis=0)
-        spread = float(np.percentile(np.linalg.norm(sub - centre, axis=1), SPREAD_PERCENTILE))
-        size = float(np.median(np.linalg.norm(sub, axis=1)))
+        centre = np.array([vectors.median(sub[:, i]) for i in range(sub.shape[1])])  # numpy.median's numbers
+        spread = float(vectors.percentile(np.linalg.norm(sub - centre, axis=1), SPREAD_PERCENTILE))
+        size = float(vectors.median(np.linalg.norm(sub, axis=1)))
         spread = max(spread, MIN_SPREAD_FRACTION * size)
         limit = FAR_FACTOR * spread
         d = mag - centre

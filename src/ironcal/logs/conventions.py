@@ -27,7 +27,6 @@ Both become one :class:`AppliedCalibration` b = W (v − c) + k x in the units o
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 #: (roll, pitch, yaw) degrees of the rotations shared by ArduPilot, PX4 and MAVLink (0–40).
 _COMMON = [
@@ -62,6 +61,8 @@ _AP_38_QUAT = (0.26774500501681575, 0.7069880468895242, 0.012957683254962660, -0
 
 def euler_matrix(roll_deg: float, pitch_deg: float, yaw_deg: float) -> np.ndarray:
     """R = Rz(yaw) Ry(pitch) Rx(roll) (3, 3)."""
+    from scipy.spatial.transform import Rotation  # here, not at import: every recording read imports this module
+
     return Rotation.from_euler("ZYX", [yaw_deg, pitch_deg, roll_deg], degrees=True).as_matrix()
 
 
@@ -81,6 +82,8 @@ class StandardRotation:
 
 def rotations(autopilot: str) -> list[StandardRotation]:
     """The standard rotations of ``autopilot`` ("ArduPilot" or "PX4")."""
+    from scipy.spatial.transform import Rotation
+
     out = []
     for code, (name, rpy) in enumerate(zip(_NAMES, _COMMON)):
         if autopilot == "ArduPilot" and code == 38:
@@ -107,6 +110,8 @@ def rotation_matrix(autopilot: str, code: int) -> np.ndarray:
 def nearest_rotation(matrix: np.ndarray, autopilot: str) -> tuple[StandardRotation, float, np.ndarray]:
     """The standard rotation nearest to ``matrix`` (3, 3), the angle between them (deg) and the
     remainder Q (3, 3) with matrix = Q · standard (a small rotation in the body's axes)."""
+    from scipy.spatial.transform import Rotation
+
     best, best_angle = None, np.inf
     for r in rotations(autopilot):
         angle = np.degrees(Rotation.from_matrix(matrix @ r.matrix.T).magnitude())
