@@ -192,25 +192,32 @@ def _check_accel(rec: Recording) -> None:
         raise InputError("the recording has no accelerometer columns, so it has no vertical", where=rec.source)
     with np.errstate(over="ignore"):
         size = row_norms(rec.accel)
-    huge = np.flatnonzero(~np.isfinite(size))
-    if len(huge):
-        row = int(huge[0])
+    _refuse_rows(
+        rec,
+        ~np.isfinite(size),
+        "are too large to compute with",
+        "no accelerometer reads them",
+        "remove those rows (corrupted lines), or check the accelerometer's units ({param:accel_units})",
+    )
+    _refuse_rows(
+        rec,
+        ~(size > 0),
+        "are all zero",
+        "they give no vertical to level the compass by",
+        "remove those rows (a sensor read before it was ready, or a failed bus read)",
+    )
+
+
+def _refuse_rows(rec: Recording, bad: np.ndarray, what: str, why: str, hint: str) -> None:
+    """Raise :class:`InputError` at the first of the accelerometer rows ``bad`` (N,), if any, with its line."""
+    rows = np.flatnonzero(bad)
+    if len(rows):
+        row = int(rows[0])
         line = f":{int(rec.line_numbers[row])}" if rec.line_numbers is not None else ""
         raise InputError(
-            f"{len(huge)} accelerometer rows are too large to compute with (the first is sample {row + 1}): "
-            "no accelerometer reads them",
+            f"{len(rows)} accelerometer rows {what} (the first is sample {row + 1}): {why}",
             where=f"{rec.source}{line}",
-            hint="remove those rows (corrupted lines), or check the accelerometer's units ({param:accel_units})",
-        )
-    zero = np.flatnonzero(~(size > 0))
-    if len(zero):
-        row = int(zero[0])
-        line = f":{int(rec.line_numbers[row])}" if rec.line_numbers is not None else ""
-        raise InputError(
-            f"{len(zero)} accelerometer rows are all zero (the first is sample {row + 1}): "
-            "they give no vertical to level the compass by",
-            where=f"{rec.source}{line}",
-            hint="remove those rows (a sensor read before it was ready, or a failed bus read)",
+            hint=hint,
         )
 
 
