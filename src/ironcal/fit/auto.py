@@ -25,6 +25,7 @@
 Raises :class:`~ironcal.errors.CalibrationError` when the data cannot support a calibration.
 """
 
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,21 +92,76 @@ def robust_start(mag: np.ndarray, weights: np.ndarray | None, rounds: int = 4) -
     return start
 
 
-def _select(mag, models, centre, shape_a, weights, opts) -> tuple[list[tuple[str, MLFit, float]], MLFit]:
+class _Ranked:
+    """Models ranked by an information criterion: a sequence of (model, fit, criterion), best first.
+
+    With ``make``, each model's fit is ``make(model, fit)`` (its final fit on all samples, from its fit on
+    the first model's inliers), made when the entry is first read and kept: a model the choice never
+    reaches (a simpler one, when the full model is ranked first and supported) costs nothing.
+    """
+
+    def __init__(self, entries, make: Callable[[str, MLFit], MLFit] | None = None):
+        self._entries: list[tuple[str, MLFit, float]] = list(entries)
+        self._make = make
+        self._made: dict[str, MLFit] = {}
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def __getitem__(self, i: int) -> tuple[str, MLFit, float]:
+        m, f, b = self._entries[i]
+        if self._make is None:
+            return m, f, b
+        if m not in self._made:
+            self._made[m] = self._make(m, f)
+        return m, self._made[m], b
+
+    def __iter__(self) -> Iterator[tuple[str, MLFit, float]]:
+        return (self[i] for i in range(len(self._entries)))
+
+    @property
+    def models(self) -> list[str]:
+        return [m for m, _, _ in self._entries]
+
+    @property
+    def criteria(self) -> dict[str, float]:
+        """{model: criterion}, without making any fit."""
+        return {m: b for m, _, b in self._entries}
+
+    def fit_of(self, model: str) -> MLFit:
+        """The fit of ``model`` (made if need be), without making the others'."""
+        return self[self.models.index(model)][1]
+
+    def refined(self, make: Callable[[str, MLFit], MLFit]) -> "_Ranked":
+        """The same ranking with each fit replaced, when first read, by ``make(model, fit)``."""
+        return _Ranked(self._entries, make)
+
+    def plus(self, entry: tuple[str, MLFit, float]) -> "_Ranked":
+        """This ranking (its fits made) with ``entry`` added at the end."""
+        return _Ranked([*self, entry])
+
+
+def _select(mag, models, centre, shape_a, weights, opts) -> tuple[_Ranked, MLFit]:
     """Fit each model on the inliers of the first; returns [(model, fit, BIC)] sorted by BIC, and the
-    robust fit of the first model on all samples."""
+    robust fit of the first model on all samples.
+
+    The first model's entry is that robust fit itself: it ends as least squares on its inliers, so a
+    least-squares fit of the same model to them would start at its optimum (and its mean square is
+    already over them)."""
     first = fit_ml(mag, models[0], centre, shape_a, weights=weights, **opts)
     inl = first.inliers
-    w_in = None if weights is None else weights[inl]
+    everything = bool(inl.all())
+    mag_in = mag if everything else mag[inl]
+    w_in = weights if weights is None or everything else weights[inl]
     fits = []
     for m in models:
         f = (
             first
-            if len(models) == 1
-            else fit_ml(mag[inl], m, first.centre, _ellipsoid_a(first), weights=w_in, **{**opts, "loss": "linear"})
+            if m == models[0]
+            else fit_ml(mag_in, m, first.centre, _ellipsoid_a(first), weights=w_in, **{**opts, "loss": "linear"})
         )
         fits.append((m, f, bic(f.mean_square, int(inl.sum()), len(f.names))))
-    return sorted(fits, key=lambda t: t[2]), first
+    return _Ranked(sorted(fits, key=lambda t: t[2])), first
 
 
 def _fitted_sin_incl(fit: MLFit) -> float:
@@ -120,7 +176,7 @@ def _dip_spread_deg(fit: MLFit) -> float:
     return float(np.degrees(fit.sigma_dip / np.sqrt(max(1.0 - _fitted_sin_incl(fit) ** 2, 1e-6))))
 
 
-def _select_gravity(mag, ranked, weights, opts, gravity) -> list[tuple[str, MLFit, float]]:
+def _select_gravity(mag, ranked, weights, opts, gravity) -> _Ranked:
     """Refit each model with the dip residual; rank by BIC over both kinds of residual."""
     fits = []
     for m, f, _ in ranked:
@@ -129,7 +185,7 @@ def _select_gravity(mag, ranked, weights, opts, gravity) -> list[tuple[str, MLFi
         n_m, n_d = int(g.inliers.sum()), int(g.dip_inliers.sum())
         criterion = n_m * np.log(g.mean_square) + n_d * np.log(g.sigma_dip**2) + len(g.names) * np.log(n_m + n_d)
         fits.append((m, g, criterion))
-    return sorted(fits, key=lambda t: t[2])
+    return _Ranked(sorted(fits, key=lambda t: t[2]))
 
 
 def _require_ellipsoid(fit: MLFit, what: str = "an ellipsoid") -> None:
@@ -234,9 +290,8 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
     models = list(MODELS[::-1]) if model == "auto" else [model]
     ranked, first = _select(mag, models, start.centre, start.shape, weights, opts)
     _require_ellipsoid(ranked[0][1])
-    ranked = [
-        (m, first if m == models[0] else _refit(mag, m, f, weights, opts, None, warm=True), b) for m, f, b in ranked
-    ]
+    # Each model's final fit on all samples, from its fit on the first model's inliers, when first needed.
+    ranked = ranked.refined(lambda m, f: first if m == models[0] else _refit(mag, m, f, weights, opts, None, warm=True))
     gravity = gravity_from_accel(accel, sin_incl) if accel is not None else None
     notes, dip_deg = [], None
     if gravity is not None:
@@ -277,12 +332,12 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
     if model == "auto":
         # A simpler model is trustworthy only where the full one is determined: otherwise the data cannot
         # tell soft iron that is absent from soft iron that is merely unseen.
-        full = next(f for m, f, _ in ranked if m == "full")
+        full = ranked.fit_of("full")
         weak, ok = _support(full, mag)
         if not ok:
             tried.append(("full", weak))
             simpler = _supported_simpler(mag, ranked, method, weights, sin_incl, gravity, opts, context)
-            ranked = []
+            ranked = _Ranked([])
     for m, final, _ in ranked:
         if final.sigma_mag > FIT_RATIO * best.sigma_mag or (
             final.sigma_dip is not None and best.sigma_dip is not None and final.sigma_dip > FIT_RATIO * best.sigma_dip
@@ -348,16 +403,16 @@ def _supported_simpler(mag, ranked, method, weights, sin_incl, gravity, opts, co
     return ""
 
 
-def _with_full(mag, ranked, weights, opts, gravity) -> list[tuple[str, MLFit, float]]:
+def _with_full(mag, ranked: _Ranked, weights, opts, gravity) -> _Ranked:
     """``ranked``, plus the full model fitted from the first when a simpler model was asked for: its
     residual is what the systematic error of the simpler model is measured against."""
-    if any(m == "full" for m, _, _ in ranked):
+    if "full" in ranked.models:
         return ranked
     try:
         full = _refit(mag, "full", ranked[0][1], weights, opts, gravity)
     except CalibrationError:
         return ranked
-    return [*ranked, ("full", full, float("nan"))]
+    return ranked.plus(("full", full, float("nan")))
 
 
 def _estimated_inclination_note(gravity: Gravity, fit: MLFit) -> list[str]:
@@ -430,7 +485,7 @@ def _report(
     result.details = {
         "noise_sigma": fit.sigma_mag,
         "iterations": fit.n_iter,
-        "bic": {m: b for m, _, b in ranked},
+        "bic": ranked.criteria,
         "density_weighted": weights is not None,
     }
     if fit.sin_incl is not None:
@@ -573,7 +628,7 @@ def _fit_horizontal(mag, plane, model, opts, sin_incl, reason: str) -> quality.F
         "noise_sigma": fit.sigma_mag,
         "vertical_axis": n.tolist(),
         "plane_std_ratio": plane.std_ratio,
-        "bic": {mm: b for mm, _, b in ranked},
+        "bic": ranked.criteria,
         "output_vertical_axis": axis,
         "turned_deg": float(np.degrees(np.arccos(min(abs(n[k]), 1.0)))),
     }
