@@ -75,15 +75,21 @@ def gravity_from_accel(accel: np.ndarray, sin_incl: float | None) -> Gravity | N
     return Gravity(force=a / median, usable=usable, sin_incl=sin_incl) if usable.sum() >= 10 else None
 
 
-def robust_start(mag: np.ndarray, weights: np.ndarray | None, rounds: int = 4) -> Ellipsoid:
+def robust_start(
+    mag: np.ndarray, weights: np.ndarray | None, rounds: int = 4, first: Ellipsoid | None = None
+) -> Ellipsoid:
     """Li & Griffiths' fit, repeated without the samples beyond 3 robust σ of its radial residual.
 
     Gross outliers pull an algebraic fit far enough that a robust iteration started from it can
-    settle on the wrong ellipsoid; trimming them first gives a start within the noise.
+    settle on the wrong ellipsoid; trimming them first gives a start within the noise. ``first``: the
+    fit of all samples with ``weights``, when the caller has it already.
     """
     keep = np.ones(len(mag), dtype=bool)
-    for _ in range(rounds):
-        start = fit_li_griffiths(mag[keep], None if weights is None else weights[keep])
+    for i in range(rounds):
+        if i == 0 and first is not None:
+            start = first
+        else:
+            start = fit_li_griffiths(mag[keep], None if weights is None else weights[keep])
         r = np.linalg.norm((mag - start.centre) @ sqrtm_spd(start.shape), axis=1) - 1.0
         new = np.abs(r - vectors.median(r[keep])) < 3.0 * mad_scale(r[keep])
         if np.array_equal(new, keep) or new.sum() < 0.5 * len(mag):
@@ -236,27 +242,41 @@ def fit_auto(
         raise ValueError(f"model must be auto or one of {MODELS}")
     mag = np.asarray(mag, dtype=float)
     opts = {"loss": loss, "noise": noise}
-    plane = principal_plane(mag) if len(mag) >= 3 else None
+    planes: list = []
+
+    def plane_of():  # the principal plane, needed only when the 3-D fit fails (and by li-griffiths)
+        if not planes:
+            planes.append(principal_plane(mag) if len(mag) >= 3 else None)
+        return planes[0]
+
+    subset = method != "li-griffiths" and len(mag) > SUBSET_MIN
     try:
-        start = fit_li_griffiths(mag)
-        weights = density_weights((mag - start.centre) @ sqrtm_spd(start.shape)) if density else None
-        if weights is not None and np.ptp(weights) == 0:
-            weights = None
-        if method == "li-griffiths" or len(mag) <= SUBSET_MIN:
-            start = robust_start(mag, weights)
+        weights = None
+        first = None
+        if density or not subset:  # (beyond SUBSET_MIN, the start's first fit on the subset checks the data)
+            first = fit_li_griffiths(mag)
+        if density:
+            assert first is not None
+            weights = density_weights((mag - first.centre) @ sqrtm_spd(first.shape))
+            if np.ptp(weights) == 0:
+                weights = None
+        if not subset:
+            start = robust_start(mag, weights, first=first if weights is None else None)
         else:  # only a start for the maximum-likelihood fit, which ends on all samples: a subset will do
             sub = slice(None, None, len(mag) // SUBSET_SIZE)
             start = robust_start(mag[sub], None if weights is None else weights[sub])
     except CalibrationError:
+        plane = plane_of()
         if len(mag) >= MIN_SAMPLES and method == "auto" and plane is not None and plane.std_ratio < PLANAR_STD_RATIO:
             return _fit_horizontal(mag, plane, model, opts, sin_incl, reason="the samples lie in one plane")
         raise
     if method == "li-griffiths":
-        return _report_li_griffiths(mag, start, sin_incl, plane, opts)
+        return _report_li_griffiths(mag, start, sin_incl, plane_of(), opts)
 
     try:
         return _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context)
     except CalibrationError as exc:
+        plane = plane_of()
         planar = plane is not None and plane.std_ratio < PLANAR_STD_RATIO
         if method == "auto" and model == "auto" and planar:
             return _fit_horizontal(mag, plane, "auto", opts, sin_incl, reason=exc.message)
@@ -329,11 +349,18 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
     best = ranked[0][1]
     tried = []
     simpler = ""
+    supports: dict[int, tuple[list, bool]] = {}  # by id of a fit that ranked keeps
+
+    def support(fit: MLFit) -> tuple[list, bool]:
+        if id(fit) not in supports:
+            supports[id(fit)] = _support(fit, mag)
+        return supports[id(fit)]
+
     if model == "auto":
         # A simpler model is trustworthy only where the full one is determined: otherwise the data cannot
         # tell soft iron that is absent from soft iron that is merely unseen.
         full = ranked.fit_of("full")
-        weak, ok = _support(full, mag)
+        weak, ok = support(full)
         if not ok:
             tried.append(("full", weak))
             simpler = _supported_simpler(mag, ranked, method, weights, sin_incl, gravity, opts, context)
@@ -343,7 +370,7 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
             final.sigma_dip is not None and best.sigma_dip is not None and final.sigma_dip > FIT_RATIO * best.sigma_dip
         ):
             continue  # this model does not fit the data as well as the best by BIC
-        weak, ok = _support(final, mag)
+        weak, ok = support(final)
         if ok:
             model_error = quality.model_error(final, _with_full(mag, ranked, weights, opts, gravity))
             result = _report(
@@ -439,9 +466,9 @@ def _estimated_inclination_note(gravity: Gravity, fit: MLFit) -> list[str]:
 def _support(fit: MLFit, mag: np.ndarray) -> tuple[list, bool]:
     """The barely constrained combinations of ``fit`` and whether the data support it at all: every
     combination within UNSUPPORTED_RELATIVE and a field direction within DIRECTION_MAX_DEG."""
-    inl = fit.inliers
-    weak = observability.weaknesses(fit, fit.apply(mag[inl]), quality.data_scale(mag[inl]))
-    w, g = calibrated_jacobian(fit, mag[inl][uncertainty.subset(int(inl.sum()))])
+    used = quality.rows(mag, fit.inliers)
+    weak = observability.weaknesses(fit, lambda: fit.apply(used), quality.data_scale(used))
+    w, g = calibrated_jacobian(fit, used[uncertainty.subset(len(used))])
     direction = uncertainty.direction_rms_deg(w, g, fit.covariance)
     if direction > DIRECTION_MAX_DEG and not weak:
         weak = [
@@ -496,12 +523,11 @@ def _report(
         result.details["rotation_to_accel_frame"] = fit.rotation.tolist()
         x = gravity.force[inl] - fit.accel_bias
         down = -x / vectors.row_norms(x)[:, None]
-    result.uncertainty = quality.predicted_errors(
-        fit, mag[inl], sin_incl, down, model_error, accel_present=accel_present
-    )
+    used = quality.rows(mag, inl)
+    result.uncertainty = quality.predicted_errors(fit, used, sin_incl, down, model_error, accel_present=accel_present)
     for m, weak in tried:
         result.warnings.append(f"the {m} model was not used: {weak[0].message}")
-    dirs = fit.apply(mag[inl])
+    dirs = fit.apply(used)
     quality.check(result, "model", model, "lowest BIC among models that fit and are constrained", "", True)
     quality.common_checks(result, fit, mag, dirs, len(mag))
     return result

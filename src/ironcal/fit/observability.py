@@ -13,6 +13,7 @@ components and paired with the motion that would determine it: an axis's scale a
 that axis to point along the field and against it.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,10 +66,14 @@ def relative_covariance(fit: MLFit, data_scale: float) -> tuple[list[str], np.nd
 
 
 def weaknesses(
-    fit: MLFit, directions: np.ndarray, data_scale: float, threshold: float = WEAK_RELATIVE
+    fit: MLFit,
+    directions: np.ndarray | Callable[[], np.ndarray],
+    data_scale: float,
+    threshold: float = WEAK_RELATIVE,
 ) -> list[Weakness]:
     """Barely constrained combinations of ``fit``, worst first; ``directions`` (N, D) calibrated unit
-    vectors; ``data_scale`` as in :func:`relative_covariance`."""
+    vectors, or a function giving them (called only when a combination is barely constrained);
+    ``data_scale`` as in :func:`relative_covariance`."""
     names, cov = relative_covariance(fit, data_scale)
     vals, vecs = np.linalg.eigh(cov)
     axes_names = "xyz" if len(fit.centre) == 3 else "uv"
@@ -82,6 +87,8 @@ def weaknesses(
         parts = tuple(names[i] for i in big)
         axes = tuple(sorted({a for n in parts for a in n.partition("_")[2] if a in axes_names})) or tuple(axes_names)
         what = " and ".join(_describe(n) for n in parts)
+        if callable(directions):
+            directions = directions()
         reach = []
         for a in axes:
             comp = directions[:, axes_names.index(a)] / np.linalg.norm(directions, axis=1)

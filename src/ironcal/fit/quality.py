@@ -59,6 +59,11 @@ def check(result: FitResult, name: str, value, threshold, unit: str, passed: boo
         result.warnings.append(warning)
 
 
+def rows(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``a[mask]`` for a boolean mask (N,), without the copy when the mask keeps every row."""
+    return a if mask.all() else a[mask]
+
+
 def data_scale(mag: np.ndarray) -> float:
     """RMS distance of the samples from their centroid (input units): the size of what was recorded."""
     return float(np.sqrt(np.mean(np.sum((mag - mag.mean(axis=0)) ** 2, axis=1))))
@@ -148,12 +153,13 @@ def spread_percent(v: np.ndarray) -> float:
 def common_checks(
     result: FitResult, fit: MLFit, mag: np.ndarray, dirs: np.ndarray, n_total: int, raw: np.ndarray | None = None
 ):
-    """Append the checks every fit gets. ``mag`` (N, D) the samples as fitted; ``raw`` the same
-    samples about the sensor's own origin for the |B| spread before (default ``mag``). The spreads
-    are over the samples used (gross outliers left out, they are counted by their own check)."""
+    """Append the checks every fit gets. ``mag`` (N, D) the samples as fitted, ``dirs`` the calibrated
+    vectors of those ``fit`` used (``fit.apply(mag[fit.inliers])``); ``raw`` the same samples about the
+    sensor's own origin for the |B| spread before (default ``mag``). The spreads are over the samples
+    used (gross outliers left out, they are counted by their own check)."""
     used = fit.inliers
-    before = spread_percent((mag if raw is None else raw)[used])
-    after = spread_percent(fit.apply(mag[used]))
+    before = spread_percent(rows(mag if raw is None else raw, used))
+    after = spread_percent(dirs)
     check(
         result,
         "|B| spread after calibration",
