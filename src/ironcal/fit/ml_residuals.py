@@ -139,9 +139,9 @@ def residuals(mag_t, b, st: _State, force_t, lay: _Layout, jacobian: bool = True
         raise CalibrationError("a sample sits exactly at the fitted centre", hint="check the data for zeros")
     need_unit = jacobian or not lay.field or force_t is not None
     uh = np.divide(u, n, out=u) if need_unit else None
+    grad = None
     if lay.field:
-        g = abs(np.linalg.det(s)) ** (1.0 / d)  # one factor for every sample
-        grad = s.T @ uh if jacobian else None
+        g = abs(np.linalg.det(s)) ** (1.0 / d)  # one factor for every sample (and no gradient per sample)
     else:
         grad = s.T @ uh  # de/dv = Sᵀ û, (D, N)
         g = np.sqrt(np.einsum("in,in->n", grad, grad))
@@ -149,7 +149,7 @@ def residuals(mag_t, b, st: _State, force_t, lay: _Layout, jacobian: bool = True
     r_mag = e / g
     j_mag = None
     if jacobian:
-        assert uh is not None and grad is not None  # need_unit holds with a Jacobian
+        assert uh is not None  # need_unit holds with a Jacobian
         j_mag = np.empty((lay.size, n_s))
         j_mag[d + lay.k :] = 0.0
         if lay.field:  # one factor g: folded into the small matrices
@@ -158,6 +158,7 @@ def residuals(mag_t, b, st: _State, force_t, lay: _Layout, jacobian: bool = True
             trace = np.einsum("ij,kji->k", np.linalg.inv(s), b) / (d * g)
             _shape_columns(b, uh, y, j_mag[d : d + lay.k], 1.0 / g, e, trace)
         else:
+            assert grad is not None
             np.negative(grad, out=j_mag[:d])
             _shape_columns(b, uh, y, j_mag[d : d + lay.k])
             j_mag[: d + lay.k] /= g
@@ -173,19 +174,26 @@ def residuals(mag_t, b, st: _State, force_t, lay: _Layout, jacobian: bool = True
     j_dip = None
     if jacobian:
         q = (rd - uh * cos_ud) / n
-        j_dip = np.zeros((lay.size, n_s))
+        j_dip = np.empty((lay.size, n_s))  # every row is written below: one per fitted parameter
         j_dip[:d] = -(s.T @ q)
         _shape_columns(b, q, y, j_dip[d : d + lay.k])
         wh = st.rotation @ uh
         if lay.rot:
             i = lay.start("rot")
-            j_dip[i : i + 3] = np.cross(wh, down, axis=0)
+            _cross(wh, down, j_dip[i : i + 3])
         if lay.bias:
             i = lay.start("bias")
             j_dip[i : i + 3] = (wh - down * r_dip - down * st.sin_incl) / xn
         if lay.incl:
             j_dip[lay.start("incl")] = -1.0
     return r_mag, j_mag, r_dip, j_dip
+
+
+def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = a × b for columns a, b (3, N) (numpy's cross product, without its moves of the axis)."""
+    for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):
+        np.multiply(a[i], b[j], out=out[k])
+        out[k] -= a[j] * b[i]
 
 
 def field_factors(mag_t, b, st: _State, lay: _Layout) -> tuple[np.ndarray, np.ndarray]:

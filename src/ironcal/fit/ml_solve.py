@@ -123,10 +123,11 @@ class Problem:
         uniform_prior = bool(np.all(self.prior == self.prior[0]))
         if self.force_t is None and self.lay.field:
             return self._accumulate_factored(st, sc, loss, out, uniform_prior and self.prior[0] == 1.0)
+        q = self.lay.dim + self.lay.k  # the magnitude residual depends on the centre and shape alone
         for sl, rm, jm, rd, jd in self.blocks(st):
             prior = self.prior[sl]
             out.rm[sl] = rm
-            parts = [("mag", rm, jm, sc.mag_ok[sl], sc.sig_m)]
+            parts = [("mag", rm, jm[:q], sc.mag_ok[sl], sc.sig_m)]
             if rd is not None:
                 assert out.rd is not None and sc.dip_ok is not None and sc.sig_d is not None
                 out.rd[sl] = rd
@@ -137,10 +138,11 @@ class Problem:
                 w = kept * loss_weights(z, loss)
                 if kind not in out.gram:
                     out.gram[kind], out.gram2[kind], out.jr[kind] = np.zeros((p, p)), np.zeros((p, p)), np.zeros(p)
+                m = len(j)  # the rows of J that are not zero
                 gram = _weighted_gram(j, w)
-                out.gram[kind] += gram
-                out.gram2[kind] += gram if uniform_prior and prior[0] == 1.0 else _weighted_gram(j, w * prior)
-                out.jr[kind] += j @ (w * r)
+                out.gram[kind][:m, :m] += gram
+                out.gram2[kind][:m, :m] += gram if uniform_prior and prior[0] == 1.0 else _weighted_gram(j, w * prior)
+                out.jr[kind][:m] += j @ (w * r)
                 out.cost += float(np.sum(kept * loss_rho(z, loss)))
         out.cost += self._prior_cost(st)
         return out
