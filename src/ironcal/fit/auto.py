@@ -142,6 +142,10 @@ class _Ranked:
         """The same ranking with each fit replaced, when first read, by ``make(model, fit)``."""
         return _Ranked(self._entries, make)
 
+    def unrefined(self) -> "_Ranked":
+        """The same ranking with the fits it was made from (none made here)."""
+        return _Ranked(self._entries)
+
     def plus(self, entry: tuple[str, MLFit, float]) -> "_Ranked":
         """This ranking (its fits made) with ``entry`` added at the end."""
         return _Ranked([*self, entry])
@@ -315,7 +319,9 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
     gravity = gravity_from_accel(accel, sin_incl) if accel is not None else None
     notes, dip_deg = [], None
     if gravity is not None:
-        with_g = _select_gravity(mag, ranked, weights, opts, gravity)
+        # (from each model's fit on the first model's inliers: its fit on all samples is made only if the
+        # accelerometer is not used)
+        with_g = _select_gravity(mag, ranked.unrefined(), weights, opts, gravity)
         best = with_g[0][1]
         dip_deg = _dip_spread_deg(best)
         if dip_deg > DIP_SPREAD_MAX_DEG and sin_incl is not None:
@@ -323,7 +329,7 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
             # free, a consistent accelerometer still helps, and the contradiction is worth a warning.
             free_gravity = gravity_from_accel(accel, None)
             assert free_gravity is not None  # the same accelerometer gave ``gravity``
-            free = _select_gravity(mag, ranked, weights, opts, free_gravity)
+            free = _select_gravity(mag, ranked.unrefined(), weights, opts, free_gravity)
             free_dip = _dip_spread_deg(free[0][1])
             if free_dip <= DIP_SPREAD_MAX_DEG:
                 measured = float(np.degrees(np.arcsin(np.clip(_fitted_sin_incl(free[0][1]), -1, 1))))
