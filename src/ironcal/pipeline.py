@@ -22,8 +22,11 @@ The steps, in order:
    (:func:`ironcal.frames.dip_statistics`).
 """
 
+from __future__ import annotations
+
 import math
 from dataclasses import dataclass, fields, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -46,9 +49,11 @@ from ironcal.fit.choices import (
 from ironcal.fit.extreme import Extreme, usable_samples
 from ironcal.fit.failures import numerical_failures
 from ironcal.fit.merayo import fit_paper, paper_u
-from ironcal.geomag import DateLike, FieldElements, Place, field_at, to_datetime
 from ironcal.recording import Recording
 from ironcal.vectors import length_stats
+
+if TYPE_CHECKING:  # the field model (ironcal.geomag) loads only when a place is given
+    from ironcal.geomag import DateLike, FieldElements, Place
 
 #: ``auto`` applies an axis map it detected itself when the runner-up map's dip spread is at least this
 #: many times the winner's (``ironcal axes detect`` prints the ratio); below, it only warns.
@@ -87,7 +92,7 @@ class FitOptions:
     accel_cal: str | None = None
     motor: str = "auto"
 
-    def validate(self) -> "FitOptions":
+    def validate(self) -> FitOptions:
         """Return self, or raise :class:`InputError` naming the first bad parameter."""
         for name, choices in (
             ("method", METHODS),
@@ -115,11 +120,17 @@ class FitOptions:
                 param="inclination_deg",
                 hint="positive when the field points down (northern hemisphere)",
             )
-        if self.place is not None and not isinstance(self.place, Place):
+        if self.place is not None and not isinstance(self.place, _geomag().Place):
             raise InputError(f"place must be an ironcal.Place, not {type(self.place).__name__}", param="place")
         if self.axes is not None:
             frames.parse_axis_map(self.axes, where=None)
         return self
+
+
+def _geomag():
+    from ironcal import geomag
+
+    return geomag
 
 
 def _finite(value) -> bool:
@@ -145,7 +156,7 @@ def local_field(options: FitOptions) -> LocalField:
     """The local field of ``options``: the explicit values win over the field model's at the place."""
     if options.place is None:
         return LocalField(options.field_ut, options.inclination_deg)
-    elements = field_at(options.place, options.date, options.field_model)
+    elements = _geomag().field_at(options.place, options.date, options.field_model)
     return LocalField(
         elements.total_nT / 1000.0 if options.field_ut is None else options.field_ut,
         elements.inclination_deg if options.inclination_deg is None else options.inclination_deg,
@@ -290,8 +301,9 @@ def _reference(rec: Recording, options: FitOptions) -> Calibration | None:
     lacks the place (the sphere fit then runs, and says why)."""
     from ironcal.calibrate_reference import calibrate_reference, reference_field
 
-    given = None if options.place is None else field_at(options.place, options.date, options.field_model)
-    date = None if options.date is None else to_datetime(options.date)
+    geomag = _geomag()
+    given = None if options.place is None else geomag.field_at(options.place, options.date, options.field_model)
+    date = None if options.date is None else geomag.to_datetime(options.date)
     field, note = reference_field(rec, given, date, options.field_model)
     if field is None and options.method == "auto":
         return None

@@ -40,7 +40,6 @@ from ironcal.fit.limits import MIN_SAMPLES
 from ironcal.fit.ml import SUBSET_MIN, SUBSET_SIZE, Gravity, MLFit, calibrated_jacobian, fit_ml
 from ironcal.fit.ml_residuals import minimal_rotation
 from ironcal.fit.models import MODELS, bic, sqrtm_spd
-from ironcal.fit.planar import PLANAR_STD_RATIO, fit_ellipse, principal_plane
 from ironcal.fit.quadric import Ellipsoid
 from ironcal.fit.robust import density_weights, mad_scale
 
@@ -250,6 +249,8 @@ def fit_auto(
 
     def plane_of():  # the principal plane, needed only when the 3-D fit fails (and by li-griffiths)
         if not planes:
+            from ironcal.fit.planar import principal_plane
+
             planes.append(principal_plane(mag) if len(mag) >= 3 else None)
         return planes[0]
 
@@ -271,6 +272,8 @@ def fit_auto(
             start = robust_start(mag[sub], None if weights is None else weights[sub])
     except CalibrationError:
         plane = plane_of()
+        from ironcal.fit.planar import PLANAR_STD_RATIO
+
         if len(mag) >= MIN_SAMPLES and method == "auto" and plane is not None and plane.std_ratio < PLANAR_STD_RATIO:
             return _fit_horizontal(mag, plane, model, opts, sin_incl, reason="the samples lie in one plane")
         raise
@@ -280,6 +283,8 @@ def fit_auto(
     try:
         return _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context)
     except CalibrationError as exc:
+        from ironcal.fit.planar import PLANAR_STD_RATIO
+
         plane = plane_of()
         planar = plane is not None and plane.std_ratio < PLANAR_STD_RATIO
         if method == "auto" and model == "auto" and planar:
@@ -355,9 +360,9 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
     best = ranked[0][1]
     tried = []
     simpler = ""
-    supports: dict[int, tuple[list, bool]] = {}  # by id of a fit that ranked keeps
+    supports: dict[int, tuple[list, bool, tuple]] = {}  # by id of a fit that ranked keeps
 
-    def support(fit: MLFit) -> tuple[list, bool]:
+    def support(fit: MLFit) -> tuple[list, bool, tuple]:
         if id(fit) not in supports:
             supports[id(fit)] = _support(fit, mag)
         return supports[id(fit)]
@@ -366,7 +371,7 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
         # A simpler model is trustworthy only where the full one is determined: otherwise the data cannot
         # tell soft iron that is absent from soft iron that is merely unseen.
         full = ranked.fit_of("full")
-        weak, ok = support(full)
+        weak, ok, _ = support(full)
         if not ok:
             tried.append(("full", weak))
             simpler = _supported_simpler(mag, ranked, method, weights, sin_incl, gravity, opts, context)
@@ -376,11 +381,22 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
             final.sigma_dip is not None and best.sigma_dip is not None and final.sigma_dip > FIT_RATIO * best.sigma_dip
         ):
             continue  # this model does not fit the data as well as the best by BIC
-        weak, ok = support(final)
+        weak, ok, jacobian = support(final)
         if ok:
             model_error = quality.model_error(final, _with_full(mag, ranked, weights, opts, gravity))
             result = _report(
-                mag, final, m, method, weights, sin_incl, ranked, tried, gravity, model_error, context.accel_present
+                mag,
+                final,
+                m,
+                method,
+                weights,
+                sin_incl,
+                ranked,
+                tried,
+                gravity,
+                model_error,
+                context.accel_present,
+                jacobian,
             )
             result.warnings[:0] = notes + [f"{x.message[0].upper()}{x.message[1:]}" for x in weak]
             if dip_deg is not None:
@@ -418,11 +434,13 @@ def _supported_simpler(mag, ranked, method, weights, sin_incl, gravity, opts, co
     for m, fit, _ in ranked:
         if m == "full":
             continue
-        _, ok = _support(fit, mag)
+        _, ok, jacobian = _support(fit, mag)
         if not ok:
             continue
         error = quality.model_error(fit, _with_full(mag, ranked, weights, opts, gravity))
-        result = _report(mag, fit, m, method, weights, sin_incl, ranked, [], gravity, error, context.accel_present)
+        result = _report(
+            mag, fit, m, method, weights, sin_incl, ranked, [], gravity, error, context.accel_present, jacobian
+        )
         u = result.uncertainty
         heading = u.get("heading_deg_rms")
         figures = f"field direction {u['direction_deg_rms']:.2f}° RMS" + (
@@ -469,13 +487,16 @@ def _estimated_inclination_note(gravity: Gravity, fit: MLFit) -> list[str]:
     ]
 
 
-def _support(fit: MLFit, mag: np.ndarray) -> tuple[list, bool]:
+def _support(fit: MLFit, mag: np.ndarray) -> tuple[list, bool, tuple[np.ndarray, np.ndarray]]:
     """The barely constrained combinations of ``fit`` and whether the data support it at all: every
-    combination within UNSUPPORTED_RELATIVE and a field direction within DIRECTION_MAX_DEG."""
+    combination within UNSUPPORTED_RELATIVE and a field direction within DIRECTION_MAX_DEG; and the
+    calibrated vectors with their Jacobian, common rotation removed, of the regular subset of its
+    inliers that the predicted errors are averaged over (for :func:`ironcal.fit.quality.predicted_errors`)."""
     used = quality.rows(mag, fit.inliers)
     weak = observability.weaknesses(fit, lambda: fit.apply(used), quality.data_scale(used))
     w, g = calibrated_jacobian(fit, used[uncertainty.subset(len(used))])
-    direction = uncertainty.direction_rms_deg(w, g, fit.covariance)
+    g = uncertainty.remove_rotation(w, g)
+    direction = uncertainty.direction_rms_deg(w, g, fit.covariance, rotation_free=False)
     if direction > DIRECTION_MAX_DEG and not weak:
         weak = [
             observability.Weakness(
@@ -487,7 +508,7 @@ def _support(fit: MLFit, mag: np.ndarray) -> tuple[list, bool]:
             )
         ]
     ok = direction <= DIRECTION_MAX_DEG and not any(x.relative_std > UNSUPPORTED_RELATIVE for x in weak)
-    return weak, ok
+    return weak, ok, (w, g)
 
 
 def _report(
@@ -502,7 +523,9 @@ def _report(
     gravity,
     model_error: float = 0.0,
     accel_present: bool = False,
+    jacobian: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> quality.FitResult:
+    """The result of ``fit``; ``jacobian`` as :func:`_support` gives it, when it has."""
     inl = fit.inliers
     down = None
     result = quality.FitResult(
@@ -530,7 +553,9 @@ def _report(
         x = gravity.force[inl] - fit.accel_bias
         down = -x / vectors.row_norms(x)[:, None]
     used = quality.rows(mag, inl)
-    result.uncertainty = quality.predicted_errors(fit, used, sin_incl, down, model_error, accel_present=accel_present)
+    result.uncertainty = quality.predicted_errors(
+        fit, used, sin_incl, down, model_error, accel_present=accel_present, rotation_free=jacobian
+    )
     for m, weak in tried:
         result.warnings.append(f"the {m} model was not used: {weak[0].message}")
     dirs = fit.apply(used)
@@ -543,6 +568,8 @@ def _report_li_griffiths(mag, start, sin_incl, plane, opts) -> quality.FitResult
     """Li & Griffiths' fit (robust start) with its covariance, on the samples the maximum-likelihood
     fit keeps. Its systematic error is the excess of its residual σ over that fit's, sqrt(σ² − σ_ML²)/R
     (as for a simpler model: the algebraic fit is biased when the ellipsoid's axes differ a lot)."""
+    from ironcal.fit.planar import PLANAR_STD_RATIO
+
     try:
         ml = fit_ml(mag, "full", start.centre, start.shape, **opts)
     except CalibrationError:
@@ -619,6 +646,8 @@ def _report_li_griffiths(mag, start, sin_incl, plane, opts) -> quality.FitResult
 
 def _fit_horizontal(mag, plane, model, opts, sin_incl, reason: str) -> quality.FitResult:
     """The 2-D calibration of a level turn (see :mod:`ironcal.fit.planar`)."""
+    from ironcal.fit.planar import PLANAR_STD_RATIO, fit_ellipse
+
     p = plane.coordinates(mag)
     centre, a = fit_ellipse(p)
     models = list(MODELS[::-1]) if model == "auto" else [model]

@@ -96,13 +96,19 @@ def predicted_errors(
     model_error: float = 0.0,
     systematic: str = "the simpler model chosen",
     accel_present: bool = False,
+    rotation_free: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict:
     """The ``"uncertainty"`` of the file: predicted RMS heading (deg), direction (deg) and relative
     field errors over the samples ``mag`` (N, D), from ``fit``'s covariance, plus a systematic
-    relative error ``model_error`` per component of the direction (its origin: ``systematic``)."""
+    relative error ``model_error`` per component of the direction (its origin: ``systematic``).
+    ``rotation_free``: in 3-D, (w, G') for the samples ``mag[uncertainty.subset(len(mag))]`` — their calibrated
+    vectors and :func:`ironcal.fit.uncertainty.remove_rotation` of their Jacobian — when the caller has them."""
     sub = uncertainty.subset(len(mag))
     w, g = calibrated_jacobian(fit, mag[sub])
     gravity_down = None if gravity_down is None else gravity_down[sub]
+    g_free = None
+    if w.shape[1] == 3:  # the common rotation removed once, for the direction and the heading
+        g_free = uncertainty.remove_rotation(w, g) if rotation_free is None else rotation_free[1]
     out = {
         "basis": "parameter covariance from the Fisher information; a common rotation (unobservable by a "
         "magnetometer) removed" + (f"; plus the systematic error of {systematic}" if model_error > 0 else ""),
@@ -117,19 +123,29 @@ def predicted_errors(
         out["heading_condition"] = "device level, as recorded"
         return out
     out["direction_deg_rms"] = float(
-        np.hypot(uncertainty.direction_rms_deg(w, g, fit.covariance), np.degrees(np.sqrt(2) * model_error))
+        np.hypot(
+            uncertainty.direction_rms_deg(w, g_free, fit.covariance, rotation_free=False),
+            np.degrees(np.sqrt(2) * model_error),
+        )
     )
     s_i = fit.sin_incl if sin_incl is None else sin_incl
     # the model error's heading bias; with no inclination known (and none fitted) it is not counted
     bias_deg = 0.0 if s_i is None else float(np.degrees(model_error / np.sqrt(max(1 - s_i**2, 1e-6))))
     if gravity_down is not None:
         out["heading_deg_rms"] = float(
-            np.hypot(uncertainty.heading_rms_deg(w, g, fit.covariance, down=gravity_down), bias_deg)
+            np.hypot(
+                uncertainty.heading_rms_deg(w, g_free, fit.covariance, down=gravity_down, rotation_free=False), bias_deg
+            )
         )
         out["heading_condition"] = "over the recorded attitudes (accelerometer)"
     elif s_i is not None:
         out["heading_deg_rms"] = float(
-            np.hypot(uncertainty.heading_rms_deg(w, g, fit.covariance, cos_incl=np.sqrt(1 - s_i**2)), bias_deg)
+            np.hypot(
+                uncertainty.heading_rms_deg(
+                    w, g_free, fit.covariance, cos_incl=np.sqrt(1 - s_i**2), rotation_free=False
+                ),
+                bias_deg,
+            )
         )
         out["heading_condition"] = "over the recorded field directions, inclination given"
     else:
