@@ -36,9 +36,17 @@ class SphereCells:
         d = np.asarray(directions, dtype=float)
         norm = row_norms(d)
         z = np.clip(d[:, 2] / norm, -1.0, 1.0)
-        zone = np.clip(np.searchsorted(self.z_edges, z, side="right") - 1, 0, len(self.sectors) - 1)
-        lon = np.mod(np.arctan2(d[:, 1], d[:, 0]), 2 * np.pi)
-        sector = np.minimum((lon / (2 * np.pi) * self.sectors[zone]).astype(int), self.sectors[zone] - 1)
+        # the zone: how many edges are at or below z, less one (numpy.searchsorted's side="right", without its
+        # binary search per sample); a NaN sorts above every edge
+        count: np.ndarray = np.zeros(len(z), dtype=np.int8 if len(self.z_edges) < 127 else np.intp)
+        for edge in self.z_edges:
+            np.add(count, z >= edge, out=count)
+        count[np.isnan(z)] = len(self.z_edges)
+        zone = np.clip(count - 1, 0, len(self.sectors) - 1)
+        lon = np.arctan2(d[:, 1], d[:, 0])
+        np.add(lon, 2 * np.pi, out=lon, where=lon < 0)  # numpy.mod(lon, 2π) for lon in [−π, π]
+        sectors = self.sectors[zone]
+        sector = np.minimum((lon / (2 * np.pi) * sectors).astype(int), sectors - 1)
         return self.first[zone] + sector
 
     def centres(self) -> np.ndarray:

@@ -66,7 +66,12 @@ def rows(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 def data_scale(mag: np.ndarray) -> float:
     """RMS distance of the samples from their centroid (input units): the size of what was recorded."""
-    return float(np.sqrt(np.mean(np.sum((mag - mag.mean(axis=0)) ** 2, axis=1))))
+    c = mag - mag.mean(axis=0)
+    c *= c
+    squared = c[:, 0].copy()  # Σ over the axes in their order, as numpy's sum of each row
+    for k in range(1, c.shape[1]):
+        squared += c[:, k]
+    return float(np.sqrt(np.mean(squared)))
 
 
 def scatter(fit: MLFit) -> float:
