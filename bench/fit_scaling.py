@@ -32,7 +32,7 @@ from ironcal.fit import ml, ml_solve
 from ironcal.fit.auto import fit_auto
 from ironcal.fit.ml_residuals import _State
 from ironcal.sim import Motion, paper_sensor, random_sensor, simulate
-from ironcal.sim.simulate import DEFAULT_FIELD_NED_UT
+from ironcal.sim.constants import DEFAULT_FIELD_NED_UT
 
 
 def scenarios(n: int):
