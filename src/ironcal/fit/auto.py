@@ -25,6 +25,7 @@
 Raises :class:`~ironcal.errors.CalibrationError` when the data cannot support a calibration.
 """
 
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,7 +40,6 @@ from ironcal.fit.limits import MIN_SAMPLES
 from ironcal.fit.ml import SUBSET_MIN, SUBSET_SIZE, Gravity, MLFit, calibrated_jacobian, fit_ml
 from ironcal.fit.ml_residuals import minimal_rotation
 from ironcal.fit.models import MODELS, bic, sqrtm_spd
-from ironcal.fit.planar import PLANAR_STD_RATIO, fit_ellipse, principal_plane
 from ironcal.fit.quadric import Ellipsoid
 from ironcal.fit.robust import density_weights, mad_scale
 
@@ -74,15 +74,21 @@ def gravity_from_accel(accel: np.ndarray, sin_incl: float | None) -> Gravity | N
     return Gravity(force=a / median, usable=usable, sin_incl=sin_incl) if usable.sum() >= 10 else None
 
 
-def robust_start(mag: np.ndarray, weights: np.ndarray | None, rounds: int = 4) -> Ellipsoid:
+def robust_start(
+    mag: np.ndarray, weights: np.ndarray | None, rounds: int = 4, first: Ellipsoid | None = None
+) -> Ellipsoid:
     """Li & Griffiths' fit, repeated without the samples beyond 3 robust σ of its radial residual.
 
     Gross outliers pull an algebraic fit far enough that a robust iteration started from it can
-    settle on the wrong ellipsoid; trimming them first gives a start within the noise.
+    settle on the wrong ellipsoid; trimming them first gives a start within the noise. ``first``: the
+    fit of all samples with ``weights``, when the caller has it already.
     """
     keep = np.ones(len(mag), dtype=bool)
-    for _ in range(rounds):
-        start = fit_li_griffiths(mag[keep], None if weights is None else weights[keep])
+    for i in range(rounds):
+        if i == 0 and first is not None:
+            start = first
+        else:
+            start = fit_li_griffiths(mag[keep], None if weights is None else weights[keep])
         r = np.linalg.norm((mag - start.centre) @ sqrtm_spd(start.shape), axis=1) - 1.0
         new = np.abs(r - vectors.median(r[keep])) < 3.0 * mad_scale(r[keep])
         if np.array_equal(new, keep) or new.sum() < 0.5 * len(mag):
@@ -91,21 +97,80 @@ def robust_start(mag: np.ndarray, weights: np.ndarray | None, rounds: int = 4) -
     return start
 
 
-def _select(mag, models, centre, shape_a, weights, opts) -> tuple[list[tuple[str, MLFit, float]], MLFit]:
+class _Ranked:
+    """Models ranked by an information criterion: a sequence of (model, fit, criterion), best first.
+
+    With ``make``, each model's fit is ``make(model, fit)`` (its final fit on all samples, from its fit on
+    the first model's inliers), made when the entry is first read and kept: a model the choice never
+    reaches (a simpler one, when the full model is ranked first and supported) costs nothing.
+    """
+
+    def __init__(self, entries, make: Callable[[str, MLFit], MLFit] | None = None):
+        self._entries: list[tuple[str, MLFit, float]] = list(entries)
+        self._make = make
+        self._made: dict[str, MLFit] = {}
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def __getitem__(self, i: int) -> tuple[str, MLFit, float]:
+        m, f, b = self._entries[i]
+        if self._make is None:
+            return m, f, b
+        if m not in self._made:
+            self._made[m] = self._make(m, f)
+        return m, self._made[m], b
+
+    def __iter__(self) -> Iterator[tuple[str, MLFit, float]]:
+        return (self[i] for i in range(len(self._entries)))
+
+    @property
+    def models(self) -> list[str]:
+        return [m for m, _, _ in self._entries]
+
+    @property
+    def criteria(self) -> dict[str, float]:
+        """{model: criterion}, without making any fit."""
+        return {m: b for m, _, b in self._entries}
+
+    def fit_of(self, model: str) -> MLFit:
+        """The fit of ``model`` (made if need be), without making the others'."""
+        return self[self.models.index(model)][1]
+
+    def refined(self, make: Callable[[str, MLFit], MLFit]) -> "_Ranked":
+        """The same ranking with each fit replaced, when first read, by ``make(model, fit)``."""
+        return _Ranked(self._entries, make)
+
+    def unrefined(self) -> "_Ranked":
+        """The same ranking with the fits it was made from (none made here)."""
+        return _Ranked(self._entries)
+
+    def plus(self, entry: tuple[str, MLFit, float]) -> "_Ranked":
+        """This ranking (its fits made) with ``entry`` added at the end."""
+        return _Ranked([*self, entry])
+
+
+def _select(mag, models, centre, shape_a, weights, opts) -> tuple[_Ranked, MLFit]:
     """Fit each model on the inliers of the first; returns [(model, fit, BIC)] sorted by BIC, and the
-    robust fit of the first model on all samples."""
+    robust fit of the first model on all samples.
+
+    The first model's entry is that robust fit itself: it ends as least squares on its inliers, so a
+    least-squares fit of the same model to them would start at its optimum (and its mean square is
+    already over them)."""
     first = fit_ml(mag, models[0], centre, shape_a, weights=weights, **opts)
     inl = first.inliers
-    w_in = None if weights is None else weights[inl]
+    everything = bool(inl.all())
+    mag_in = mag if everything else mag[inl]
+    w_in = weights if weights is None or everything else weights[inl]
     fits = []
     for m in models:
         f = (
             first
-            if len(models) == 1
-            else fit_ml(mag[inl], m, first.centre, _ellipsoid_a(first), weights=w_in, **{**opts, "loss": "linear"})
+            if m == models[0]
+            else fit_ml(mag_in, m, first.centre, _ellipsoid_a(first), weights=w_in, **{**opts, "loss": "linear"})
         )
         fits.append((m, f, bic(f.mean_square, int(inl.sum()), len(f.names))))
-    return sorted(fits, key=lambda t: t[2]), first
+    return _Ranked(sorted(fits, key=lambda t: t[2])), first
 
 
 def _fitted_sin_incl(fit: MLFit) -> float:
@@ -120,7 +185,7 @@ def _dip_spread_deg(fit: MLFit) -> float:
     return float(np.degrees(fit.sigma_dip / np.sqrt(max(1.0 - _fitted_sin_incl(fit) ** 2, 1e-6))))
 
 
-def _select_gravity(mag, ranked, weights, opts, gravity) -> list[tuple[str, MLFit, float]]:
+def _select_gravity(mag, ranked, weights, opts, gravity) -> _Ranked:
     """Refit each model with the dip residual; rank by BIC over both kinds of residual."""
     fits = []
     for m, f, _ in ranked:
@@ -129,7 +194,7 @@ def _select_gravity(mag, ranked, weights, opts, gravity) -> list[tuple[str, MLFi
         n_m, n_d = int(g.inliers.sum()), int(g.dip_inliers.sum())
         criterion = n_m * np.log(g.mean_square) + n_d * np.log(g.sigma_dip**2) + len(g.names) * np.log(n_m + n_d)
         fits.append((m, g, criterion))
-    return sorted(fits, key=lambda t: t[2])
+    return _Ranked(sorted(fits, key=lambda t: t[2]))
 
 
 def _require_ellipsoid(fit: MLFit, what: str = "an ellipsoid") -> None:
@@ -180,27 +245,47 @@ def fit_auto(
         raise ValueError(f"model must be auto or one of {MODELS}")
     mag = np.asarray(mag, dtype=float)
     opts = {"loss": loss, "noise": noise}
-    plane = principal_plane(mag) if len(mag) >= 3 else None
+    planes: list = []
+
+    def plane_of():  # the principal plane, needed only when the 3-D fit fails (and by li-griffiths)
+        if not planes:
+            from ironcal.fit.planar import principal_plane
+
+            planes.append(principal_plane(mag) if len(mag) >= 3 else None)
+        return planes[0]
+
+    subset = method != "li-griffiths" and len(mag) > SUBSET_MIN
     try:
-        start = fit_li_griffiths(mag)
-        weights = density_weights((mag - start.centre) @ sqrtm_spd(start.shape)) if density else None
-        if weights is not None and np.ptp(weights) == 0:
-            weights = None
-        if method == "li-griffiths" or len(mag) <= SUBSET_MIN:
-            start = robust_start(mag, weights)
+        weights = None
+        first = None
+        if density or not subset:  # (beyond SUBSET_MIN, the start's first fit on the subset checks the data)
+            first = fit_li_griffiths(mag)
+        if density:
+            assert first is not None
+            weights = density_weights((mag - first.centre) @ sqrtm_spd(first.shape))
+            if np.ptp(weights) == 0:
+                weights = None
+        if not subset:
+            start = robust_start(mag, weights, first=first if weights is None else None)
         else:  # only a start for the maximum-likelihood fit, which ends on all samples: a subset will do
             sub = slice(None, None, len(mag) // SUBSET_SIZE)
             start = robust_start(mag[sub], None if weights is None else weights[sub])
     except CalibrationError:
+        plane = plane_of()
+        from ironcal.fit.planar import PLANAR_STD_RATIO
+
         if len(mag) >= MIN_SAMPLES and method == "auto" and plane is not None and plane.std_ratio < PLANAR_STD_RATIO:
             return _fit_horizontal(mag, plane, model, opts, sin_incl, reason="the samples lie in one plane")
         raise
     if method == "li-griffiths":
-        return _report_li_griffiths(mag, start, sin_incl, plane, opts)
+        return _report_li_griffiths(mag, start, sin_incl, plane_of(), opts)
 
     try:
         return _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context)
     except CalibrationError as exc:
+        from ironcal.fit.planar import PLANAR_STD_RATIO
+
+        plane = plane_of()
         planar = plane is not None and plane.std_ratio < PLANAR_STD_RATIO
         if method == "auto" and model == "auto" and planar:
             return _fit_horizontal(mag, plane, "auto", opts, sin_incl, reason=exc.message)
@@ -234,13 +319,14 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
     models = list(MODELS[::-1]) if model == "auto" else [model]
     ranked, first = _select(mag, models, start.centre, start.shape, weights, opts)
     _require_ellipsoid(ranked[0][1])
-    ranked = [
-        (m, first if m == models[0] else _refit(mag, m, f, weights, opts, None, warm=True), b) for m, f, b in ranked
-    ]
+    # Each model's final fit on all samples, from its fit on the first model's inliers, when first needed.
+    ranked = ranked.refined(lambda m, f: first if m == models[0] else _refit(mag, m, f, weights, opts, None, warm=True))
     gravity = gravity_from_accel(accel, sin_incl) if accel is not None else None
     notes, dip_deg = [], None
     if gravity is not None:
-        with_g = _select_gravity(mag, ranked, weights, opts, gravity)
+        # (from each model's fit on the first model's inliers: its fit on all samples is made only if the
+        # accelerometer is not used)
+        with_g = _select_gravity(mag, ranked.unrefined(), weights, opts, gravity)
         best = with_g[0][1]
         dip_deg = _dip_spread_deg(best)
         if dip_deg > DIP_SPREAD_MAX_DEG and sin_incl is not None:
@@ -248,7 +334,7 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
             # free, a consistent accelerometer still helps, and the contradiction is worth a warning.
             free_gravity = gravity_from_accel(accel, None)
             assert free_gravity is not None  # the same accelerometer gave ``gravity``
-            free = _select_gravity(mag, ranked, weights, opts, free_gravity)
+            free = _select_gravity(mag, ranked.unrefined(), weights, opts, free_gravity)
             free_dip = _dip_spread_deg(free[0][1])
             if free_dip <= DIP_SPREAD_MAX_DEG:
                 measured = float(np.degrees(np.arcsin(np.clip(_fitted_sin_incl(free[0][1]), -1, 1))))
@@ -274,25 +360,43 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
     best = ranked[0][1]
     tried = []
     simpler = ""
+    supports: dict[int, tuple[list, bool, tuple]] = {}  # by id of a fit that ranked keeps
+
+    def support(fit: MLFit) -> tuple[list, bool, tuple]:
+        if id(fit) not in supports:
+            supports[id(fit)] = _support(fit, mag)
+        return supports[id(fit)]
+
     if model == "auto":
         # A simpler model is trustworthy only where the full one is determined: otherwise the data cannot
         # tell soft iron that is absent from soft iron that is merely unseen.
-        full = next(f for m, f, _ in ranked if m == "full")
-        weak, ok = _support(full, mag)
+        full = ranked.fit_of("full")
+        weak, ok, _ = support(full)
         if not ok:
             tried.append(("full", weak))
             simpler = _supported_simpler(mag, ranked, method, weights, sin_incl, gravity, opts, context)
-            ranked = []
+            ranked = _Ranked([])
     for m, final, _ in ranked:
         if final.sigma_mag > FIT_RATIO * best.sigma_mag or (
             final.sigma_dip is not None and best.sigma_dip is not None and final.sigma_dip > FIT_RATIO * best.sigma_dip
         ):
             continue  # this model does not fit the data as well as the best by BIC
-        weak, ok = _support(final, mag)
+        weak, ok, jacobian = support(final)
         if ok:
             model_error = quality.model_error(final, _with_full(mag, ranked, weights, opts, gravity))
             result = _report(
-                mag, final, m, method, weights, sin_incl, ranked, tried, gravity, model_error, context.accel_present
+                mag,
+                final,
+                m,
+                method,
+                weights,
+                sin_incl,
+                ranked,
+                tried,
+                gravity,
+                model_error,
+                context.accel_present,
+                jacobian,
             )
             result.warnings[:0] = notes + [f"{x.message[0].upper()}{x.message[1:]}" for x in weak]
             if dip_deg is not None:
@@ -330,11 +434,13 @@ def _supported_simpler(mag, ranked, method, weights, sin_incl, gravity, opts, co
     for m, fit, _ in ranked:
         if m == "full":
             continue
-        _, ok = _support(fit, mag)
+        _, ok, jacobian = _support(fit, mag)
         if not ok:
             continue
         error = quality.model_error(fit, _with_full(mag, ranked, weights, opts, gravity))
-        result = _report(mag, fit, m, method, weights, sin_incl, ranked, [], gravity, error, context.accel_present)
+        result = _report(
+            mag, fit, m, method, weights, sin_incl, ranked, [], gravity, error, context.accel_present, jacobian
+        )
         u = result.uncertainty
         heading = u.get("heading_deg_rms")
         figures = f"field direction {u['direction_deg_rms']:.2f}° RMS" + (
@@ -348,16 +454,16 @@ def _supported_simpler(mag, ranked, method, weights, sin_incl, gravity, opts, co
     return ""
 
 
-def _with_full(mag, ranked, weights, opts, gravity) -> list[tuple[str, MLFit, float]]:
+def _with_full(mag, ranked: _Ranked, weights, opts, gravity) -> _Ranked:
     """``ranked``, plus the full model fitted from the first when a simpler model was asked for: its
     residual is what the systematic error of the simpler model is measured against."""
-    if any(m == "full" for m, _, _ in ranked):
+    if "full" in ranked.models:
         return ranked
     try:
         full = _refit(mag, "full", ranked[0][1], weights, opts, gravity)
     except CalibrationError:
         return ranked
-    return [*ranked, ("full", full, float("nan"))]
+    return ranked.plus(("full", full, float("nan")))
 
 
 def _estimated_inclination_note(gravity: Gravity, fit: MLFit) -> list[str]:
@@ -381,13 +487,16 @@ def _estimated_inclination_note(gravity: Gravity, fit: MLFit) -> list[str]:
     ]
 
 
-def _support(fit: MLFit, mag: np.ndarray) -> tuple[list, bool]:
+def _support(fit: MLFit, mag: np.ndarray) -> tuple[list, bool, tuple[np.ndarray, np.ndarray]]:
     """The barely constrained combinations of ``fit`` and whether the data support it at all: every
-    combination within UNSUPPORTED_RELATIVE and a field direction within DIRECTION_MAX_DEG."""
-    inl = fit.inliers
-    weak = observability.weaknesses(fit, fit.apply(mag[inl]), quality.data_scale(mag[inl]))
-    w, g = calibrated_jacobian(fit, mag[inl][uncertainty.subset(int(inl.sum()))])
-    direction = uncertainty.direction_rms_deg(w, g, fit.covariance)
+    combination within UNSUPPORTED_RELATIVE and a field direction within DIRECTION_MAX_DEG; and the
+    calibrated vectors with their Jacobian, common rotation removed, of the regular subset of its
+    inliers that the predicted errors are averaged over (for :func:`ironcal.fit.quality.predicted_errors`)."""
+    used = quality.rows(mag, fit.inliers)
+    weak = observability.weaknesses(fit, lambda: fit.apply(used), quality.data_scale(used))
+    w, g = calibrated_jacobian(fit, used[uncertainty.subset(len(used))])
+    g = uncertainty.remove_rotation(w, g)
+    direction = uncertainty.direction_rms_deg(w, g, fit.covariance, rotation_free=False)
     if direction > DIRECTION_MAX_DEG and not weak:
         weak = [
             observability.Weakness(
@@ -399,7 +508,7 @@ def _support(fit: MLFit, mag: np.ndarray) -> tuple[list, bool]:
             )
         ]
     ok = direction <= DIRECTION_MAX_DEG and not any(x.relative_std > UNSUPPORTED_RELATIVE for x in weak)
-    return weak, ok
+    return weak, ok, (w, g)
 
 
 def _report(
@@ -414,7 +523,9 @@ def _report(
     gravity,
     model_error: float = 0.0,
     accel_present: bool = False,
+    jacobian: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> quality.FitResult:
+    """The result of ``fit``; ``jacobian`` as :func:`_support` gives it, when it has."""
     inl = fit.inliers
     down = None
     result = quality.FitResult(
@@ -430,7 +541,7 @@ def _report(
     result.details = {
         "noise_sigma": fit.sigma_mag,
         "iterations": fit.n_iter,
-        "bic": {m: b for m, _, b in ranked},
+        "bic": ranked.criteria,
         "density_weighted": weights is not None,
     }
     if fit.sin_incl is not None:
@@ -441,12 +552,13 @@ def _report(
         result.details["rotation_to_accel_frame"] = fit.rotation.tolist()
         x = gravity.force[inl] - fit.accel_bias
         down = -x / vectors.row_norms(x)[:, None]
+    used = quality.rows(mag, inl)
     result.uncertainty = quality.predicted_errors(
-        fit, mag[inl], sin_incl, down, model_error, accel_present=accel_present
+        fit, used, sin_incl, down, model_error, accel_present=accel_present, rotation_free=jacobian
     )
     for m, weak in tried:
         result.warnings.append(f"the {m} model was not used: {weak[0].message}")
-    dirs = fit.apply(mag[inl])
+    dirs = fit.apply(used)
     quality.check(result, "model", model, "lowest BIC among models that fit and are constrained", "", True)
     quality.common_checks(result, fit, mag, dirs, len(mag))
     return result
@@ -456,6 +568,8 @@ def _report_li_griffiths(mag, start, sin_incl, plane, opts) -> quality.FitResult
     """Li & Griffiths' fit (robust start) with its covariance, on the samples the maximum-likelihood
     fit keeps. Its systematic error is the excess of its residual σ over that fit's, sqrt(σ² − σ_ML²)/R
     (as for a simpler model: the algebraic fit is biased when the ellipsoid's axes differ a lot)."""
+    from ironcal.fit.planar import PLANAR_STD_RATIO
+
     try:
         ml = fit_ml(mag, "full", start.centre, start.shape, **opts)
     except CalibrationError:
@@ -532,6 +646,8 @@ def _report_li_griffiths(mag, start, sin_incl, plane, opts) -> quality.FitResult
 
 def _fit_horizontal(mag, plane, model, opts, sin_incl, reason: str) -> quality.FitResult:
     """The 2-D calibration of a level turn (see :mod:`ironcal.fit.planar`)."""
+    from ironcal.fit.planar import PLANAR_STD_RATIO, fit_ellipse
+
     p = plane.coordinates(mag)
     centre, a = fit_ellipse(p)
     models = list(MODELS[::-1]) if model == "auto" else [model]
@@ -573,7 +689,7 @@ def _fit_horizontal(mag, plane, model, opts, sin_incl, reason: str) -> quality.F
         "noise_sigma": fit.sigma_mag,
         "vertical_axis": n.tolist(),
         "plane_std_ratio": plane.std_ratio,
-        "bic": {mm: b for mm, _, b in ranked},
+        "bic": ranked.criteria,
         "output_vertical_axis": axis,
         "turned_deg": float(np.degrees(np.arccos(min(abs(n[k]), 1.0)))),
     }

@@ -59,9 +59,19 @@ def check(result: FitResult, name: str, value, threshold, unit: str, passed: boo
         result.warnings.append(warning)
 
 
+def rows(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``a[mask]`` for a boolean mask (N,), without the copy when the mask keeps every row."""
+    return a if mask.all() else a[mask]
+
+
 def data_scale(mag: np.ndarray) -> float:
     """RMS distance of the samples from their centroid (input units): the size of what was recorded."""
-    return float(np.sqrt(np.mean(np.sum((mag - mag.mean(axis=0)) ** 2, axis=1))))
+    c = mag - mag.mean(axis=0)
+    c *= c
+    squared = c[:, 0].copy()  # Σ over the axes in their order, as numpy's sum of each row
+    for k in range(1, c.shape[1]):
+        squared += c[:, k]
+    return float(np.sqrt(np.mean(squared)))
 
 
 def scatter(fit: MLFit) -> float:
@@ -91,13 +101,19 @@ def predicted_errors(
     model_error: float = 0.0,
     systematic: str = "the simpler model chosen",
     accel_present: bool = False,
+    rotation_free: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict:
     """The ``"uncertainty"`` of the file: predicted RMS heading (deg), direction (deg) and relative
     field errors over the samples ``mag`` (N, D), from ``fit``'s covariance, plus a systematic
-    relative error ``model_error`` per component of the direction (its origin: ``systematic``)."""
+    relative error ``model_error`` per component of the direction (its origin: ``systematic``).
+    ``rotation_free``: in 3-D, (w, G') for the samples ``mag[uncertainty.subset(len(mag))]`` — their calibrated
+    vectors and :func:`ironcal.fit.uncertainty.remove_rotation` of their Jacobian — when the caller has them."""
     sub = uncertainty.subset(len(mag))
     w, g = calibrated_jacobian(fit, mag[sub])
     gravity_down = None if gravity_down is None else gravity_down[sub]
+    g_free = None
+    if w.shape[1] == 3:  # the common rotation removed once, for the direction and the heading
+        g_free = uncertainty.remove_rotation(w, g) if rotation_free is None else rotation_free[1]
     out = {
         "basis": "parameter covariance from the Fisher information; a common rotation (unobservable by a "
         "magnetometer) removed" + (f"; plus the systematic error of {systematic}" if model_error > 0 else ""),
@@ -112,19 +128,29 @@ def predicted_errors(
         out["heading_condition"] = "device level, as recorded"
         return out
     out["direction_deg_rms"] = float(
-        np.hypot(uncertainty.direction_rms_deg(w, g, fit.covariance), np.degrees(np.sqrt(2) * model_error))
+        np.hypot(
+            uncertainty.direction_rms_deg(w, g_free, fit.covariance, rotation_free=False),
+            np.degrees(np.sqrt(2) * model_error),
+        )
     )
     s_i = fit.sin_incl if sin_incl is None else sin_incl
     # the model error's heading bias; with no inclination known (and none fitted) it is not counted
     bias_deg = 0.0 if s_i is None else float(np.degrees(model_error / np.sqrt(max(1 - s_i**2, 1e-6))))
     if gravity_down is not None:
         out["heading_deg_rms"] = float(
-            np.hypot(uncertainty.heading_rms_deg(w, g, fit.covariance, down=gravity_down), bias_deg)
+            np.hypot(
+                uncertainty.heading_rms_deg(w, g_free, fit.covariance, down=gravity_down, rotation_free=False), bias_deg
+            )
         )
         out["heading_condition"] = "over the recorded attitudes (accelerometer)"
     elif s_i is not None:
         out["heading_deg_rms"] = float(
-            np.hypot(uncertainty.heading_rms_deg(w, g, fit.covariance, cos_incl=np.sqrt(1 - s_i**2)), bias_deg)
+            np.hypot(
+                uncertainty.heading_rms_deg(
+                    w, g_free, fit.covariance, cos_incl=np.sqrt(1 - s_i**2), rotation_free=False
+                ),
+                bias_deg,
+            )
         )
         out["heading_condition"] = "over the recorded field directions, inclination given"
     else:
@@ -148,12 +174,13 @@ def spread_percent(v: np.ndarray) -> float:
 def common_checks(
     result: FitResult, fit: MLFit, mag: np.ndarray, dirs: np.ndarray, n_total: int, raw: np.ndarray | None = None
 ):
-    """Append the checks every fit gets. ``mag`` (N, D) the samples as fitted; ``raw`` the same
-    samples about the sensor's own origin for the |B| spread before (default ``mag``). The spreads
-    are over the samples used (gross outliers left out, they are counted by their own check)."""
+    """Append the checks every fit gets. ``mag`` (N, D) the samples as fitted, ``dirs`` the calibrated
+    vectors of those ``fit`` used (``fit.apply(mag[fit.inliers])``); ``raw`` the same samples about the
+    sensor's own origin for the |B| spread before (default ``mag``). The spreads are over the samples
+    used (gross outliers left out, they are counted by their own check)."""
     used = fit.inliers
-    before = spread_percent((mag if raw is None else raw)[used])
-    after = spread_percent(fit.apply(mag[used]))
+    before = spread_percent(rows(mag if raw is None else raw, used))
+    after = spread_percent(dirs)
     check(
         result,
         "|B| spread after calibration",
