@@ -88,18 +88,23 @@ def subsample(n: int, max_points: int) -> np.ndarray:
     return np.unique(np.linspace(0, n - 1, max_points).round().astype(int))
 
 
-#: Points drawn per line of a time series: beyond it each line is drawn through the minimum and maximum
-#: of consecutive blocks of samples (its envelope, as a dense line would look at this resolution).
+#: Points drawn per line of a time series: every sample of a recording of up to this many; beyond, each line
+#: is drawn through the minimum and maximum of consecutive blocks of samples (its envelope, as a dense line
+#: would look at this resolution).
 MAX_LINE_POINTS = 20000
+#: Blocks of such an envelope: a panel is about 300 px wide, so three or more per pixel column. Agg's time
+#: grows with the strokes drawn (a line of 20 000 points 0.3 s, of 2 000 points 0.1 s).
+ENVELOPE_BLOCKS = 1000
 
 
 def envelope(x: np.ndarray, y: np.ndarray, max_points: int = MAX_LINE_POINTS) -> tuple[np.ndarray, np.ndarray]:
-    """The points (x, y) of a line to draw, at most about ``max_points``: all of them when there are few,
-    otherwise per block of samples its first x with the block's minimum and its last x with its maximum."""
+    """The points (x, y) of a line to draw: all of them when there are at most ``max_points``, otherwise per
+    block of samples (at most :data:`ENVELOPE_BLOCKS` blocks) its first x with the block's minimum and its last
+    x with its maximum."""
     n = len(y)
     if n <= max_points:
         return x, y
-    k = int(np.ceil(2 * n / max_points))
+    k = int(np.ceil(n / min(ENVELOPE_BLOCKS, max_points // 2)))
     m = n // k
     yb = y[: m * k].reshape(m, k)
     xb = x[: m * k].reshape(m, k)

@@ -10,7 +10,6 @@ the log and the same figures as numbers. Arrays in, figures out: no files here.
 import numpy as np
 
 from ironcal.calibration import Calibration
-from ironcal.fit.reference import body_to_ned, heading_error_deg
 from ironcal.logs.conventions import AppliedCalibration
 from ironcal.recording import Recording
 from ironcal.report import figures as F
@@ -77,6 +76,8 @@ def field_vs_motor_figure(x, before, after, channel: str, units: str):
 
 def attitude_figure(quat: np.ndarray):
     """The attitudes flown: how long at each heading (10° bins) and the tilt distribution."""
+    from ironcal.fit.reference import body_to_ned  # scipy.spatial: only for a recording with an attitude
+
     rot = body_to_ned(quat)
     yaw, pitch, roll = rot.as_euler("ZYX", degrees=True).T
     down = rot.inv().apply([0.0, 0.0, 1.0])
@@ -104,6 +105,8 @@ def add_flight_part(report, rec: Recording, cal: Calibration, raw: np.ndarray, n
         if rec.attitude is not None:
             notes.append("the calibration records no field vector (not a reference fit): no flight figures")
         return None
+    from ironcal.fit.reference import heading_error_deg  # scipy.spatial: only for a recording with an attitude
+
     f_ned = np.array([field["north_nT"], field["east_nT"], field["down_nT"]]) / 1000.0
     per_ut = MAG_UNITS_UT.get(cal.output_units) or 1.0
     motor, channel, x = _motor(cal, rec)
