@@ -30,7 +30,7 @@ from typing import Any, TypeGuard
 
 import numpy as np
 
-from ironcal import __version__
+from ironcal import __version__, vectors
 from ironcal.atomic import atomic_write, check_output_path
 from ironcal.calibration_schema import MAX_COUNT, check_optional
 from ironcal.errors import CalibrationError, InputError
@@ -137,7 +137,7 @@ class Calibration:
             samples, where = np.asarray(raw, dtype=float), None
         if units is not None and units != self.input_units:
             samples = convert_mag(samples, mag_unit(units, where=where), self.input_units, where=where)
-        return (samples - self.offset) @ self.matrix.T
+        return vectors.affine(samples, self.offset, self.matrix)  # (samples - offset) @ matrix.T, bit for bit
 
     @property
     def quality(self) -> list["QualityCheck"]:

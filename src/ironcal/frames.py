@@ -415,7 +415,7 @@ def calibrated_accel(cal: Calibration, accel: np.ndarray, where: str | None = No
         offset = matrix = np.zeros(0)
     if offset.shape != (3,) or matrix.shape != (3, 3):
         raise InputError('"accelerometer_calibration" needs "offset" (3 numbers) and "matrix" (3x3)', where=where)
-    return (np.asarray(accel, dtype=float) - offset) @ matrix.T
+    return vectors.affine(accel, offset, matrix)  # (accel - offset) @ matrix.T, bit for bit
 
 
 # ---------------------------------------------------------------- the dip angle over a recording
