@@ -115,7 +115,12 @@ def down_directions(accel: np.ndarray) -> np.ndarray:
 def dip_angles_deg(mag: np.ndarray, accel: np.ndarray) -> np.ndarray:
     """Per-sample dip (N,), degrees below the horizontal, of field ``mag`` (N, 3) given specific force (N, 3)."""
     unit = np.asarray(mag, dtype=float) / vectors.row_norms(mag)[:, None]
-    return np.degrees(np.arcsin(np.clip(np.einsum("ij,ij->i", unit, down_directions(accel)), -1.0, 1.0)))
+    return _dips_deg(unit, down_directions(accel))
+
+
+def _dips_deg(unit: np.ndarray, down: np.ndarray) -> np.ndarray:
+    """Dip (N,), degrees, of unit field directions (N, 3) below the horizontal of unit down directions (N, 3)."""
+    return np.degrees(np.arcsin(np.clip(np.einsum("ij,ij->i", unit, down), -1.0, 1.0)))
 
 
 def quasi_static(
@@ -438,12 +443,18 @@ def dip_statistics(mag: np.ndarray, accel: np.ndarray, use: np.ndarray) -> DipSt
     The one dip-angle spread of ironcal: ``fit`` checks it, ``heading`` and ``report`` print it.
     """
     use = np.asarray(use, dtype=bool)
-    mag, accel = np.asarray(mag)[use], np.asarray(accel)[use]  # only these: the others may be extreme samples
-    keep = (vectors.row_norms(accel) > 0) & (vectors.row_norms(mag) > 0)
-    if keep.sum() < MIN_STATIC_SAMPLES:
+    mag, accel = np.asarray(mag, dtype=float), np.asarray(accel, dtype=float)
+    if not use.all():
+        mag, accel = mag[use], accel[use]  # only these: the others may be extreme samples
+    size_m, size_a = vectors.row_norms(mag), vectors.row_norms(accel)
+    keep = (size_a > 0) & (size_m > 0)
+    n_kept = int(keep.sum())
+    if n_kept < MIN_STATIC_SAMPLES:
         return None
-    dips = dip_angles_deg(mag[keep], accel[keep])
-    return DipStatistics(float(dips.mean()), float(dips.std()), int(keep.sum()))
+    if n_kept < len(keep):
+        mag, accel, size_m, size_a = mag[keep], accel[keep], size_m[keep], size_a[keep]
+    dips = _dips_deg(mag / size_m[:, None], -accel / size_a[:, None])  # dip_angles_deg, the lengths found once
+    return DipStatistics(float(dips.mean()), float(dips.std()), n_kept)
 
 
 # ---------------------------------------------------------------- detecting the map of a recording

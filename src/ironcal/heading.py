@@ -47,10 +47,8 @@ class Headings:
 
 def roll_pitch_deg(accel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Roll and pitch (N,), degrees, from specific force (N, 3) in any unit (only its direction counts)."""
-    f = np.asarray(accel, dtype=float)
-    roll = np.degrees(np.arctan2(-f[:, 1], -f[:, 2]))
-    pitch = np.degrees(np.arctan2(f[:, 0], np.hypot(f[:, 1], f[:, 2])))
-    return roll, pitch
+    tilt = Tilt.of(accel)
+    return tilt.roll_deg, tilt.pitch_deg
 
 
 def wrap_360(angle_deg: np.ndarray) -> np.ndarray:
@@ -59,37 +57,78 @@ def wrap_360(angle_deg: np.ndarray) -> np.ndarray:
     return np.where(wrapped >= 360.0, 0.0, wrapped)
 
 
+def _columns(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three columns of v (N, 3), each contiguous (numpy's functions run faster on them; the same numbers)."""
+    v = np.asarray(v, dtype=float)
+    return v[:, 0].copy(), v[:, 1].copy(), v[:, 2].copy()
+
+
+@dataclass(frozen=True)
+class Tilt:
+    """Roll and pitch (N,), degrees, of specific force (N, 3), with their cosines and sines (see
+    :func:`tilt_compensated`), to level any number of fields by the same accelerometer."""
+
+    roll_deg: np.ndarray
+    pitch_deg: np.ndarray
+    cos_r: np.ndarray
+    sin_r: np.ndarray
+    cos_p: np.ndarray
+    sin_p: np.ndarray
+
+    @classmethod
+    def of(cls, accel: np.ndarray) -> "Tilt":
+        """The tilt of specific force ``accel`` (N, 3), any unit."""
+        fx, fy, fz = _columns(accel)
+        across = np.hypot(fy, fz)
+        roll = np.degrees(np.arctan2(-fy, -fz))
+        pitch = np.degrees(np.arctan2(fx, across))
+        total = np.hypot(fx, across)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos_r, sin_r = np.negative(fz) / across, np.negative(fy) / across
+            cos_p, sin_p = across / total, fx / total
+        vertical = ~(across > 0)  # pitch ±90° (or no force): the roll of atan2's convention
+        if vertical.any():
+            r = np.radians(roll[vertical])
+            cos_r[vertical], sin_r[vertical] = np.cos(r), np.sin(r)
+            p = np.radians(pitch[vertical])
+            cos_p[vertical], sin_p[vertical] = np.cos(p), np.sin(p)
+        return cls(roll, pitch, cos_r, sin_r, cos_p, sin_p)
+
+    def level(self, mag: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The field ``mag`` (N, 3) levelled: its (north, east, down) components in magnetic coordinates.
+
+        Ry(pitch) Rx(roll) m = Rz(heading).T m_ned, whose first two rows are the horizontal field seen along
+        the heading: (H cos h, -H sin h); ``east`` is returned with its sign flipped back."""
+        mx, my, mz = _columns(mag)
+        up = my * self.sin_r
+        up += mz * self.cos_r
+        north = mx * self.cos_p
+        north += up * self.sin_p
+        east = my * self.cos_r
+        east -= mz * self.sin_r
+        down = up * self.cos_p
+        down -= mx * self.sin_p
+        return north, np.negative(east, out=east), down
+
+    def magnetic_deg(self, mag: np.ndarray) -> np.ndarray:
+        """The magnetic heading (N,), degrees 0-360, of the field ``mag`` (N, 3) levelled by this tilt."""
+        north, east, _ = self.level(mag)
+        return wrap_360(np.degrees(np.arctan2(east, north)))
+
+
 def tilt_compensated(mag: np.ndarray, accel: np.ndarray, declination_deg: float | None = None) -> Headings:
     """Tilt-compensated headings from calibrated field ``mag`` (N, 3, any unit) and specific force
     ``accel`` (N, 3, any unit), both in the same body frame; ``declination_deg`` east positive.
 
     The sines and cosines of roll and pitch are taken from the specific force itself (cos roll =
     −f_z / √(f_y² + f_z²), ...), not from the angles: four transcendental functions per sample fewer,
-    the same numbers to rounding."""
-    m = np.asarray(mag, dtype=float)
-    f = np.asarray(accel, dtype=float)
-    roll, pitch = roll_pitch_deg(f)
-    across = np.hypot(f[:, 1], f[:, 2])
-    total = np.hypot(f[:, 0], across)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cos_r, sin_r = -f[:, 2] / across, -f[:, 1] / across
-        cos_p, sin_p = across / total, f[:, 0] / total
-    vertical = ~(across > 0)  # pitch ±90° (or no force): the roll of atan2's convention
-    if vertical.any():
-        r = np.radians(roll[vertical])
-        cos_r[vertical], sin_r[vertical] = np.cos(r), np.sin(r)
-        p = np.radians(pitch[vertical])
-        cos_p[vertical], sin_p[vertical] = np.cos(p), np.sin(p)
-    # Level the field: Ry(pitch) Rx(roll) m = Rz(heading).T m_ned, whose first two rows are the
-    # horizontal field seen along the heading: (H cos h, -H sin h) in magnetic coordinates.
-    up = m[:, 1] * sin_r + m[:, 2] * cos_r
-    north = m[:, 0] * cos_p + up * sin_p
-    east = m[:, 1] * cos_r - m[:, 2] * sin_r
-    down = up * cos_p - m[:, 0] * sin_p
-    magnetic = wrap_360(np.degrees(np.arctan2(-east, north)))
+    the same numbers to rounding (:class:`Tilt`)."""
+    tilt = Tilt.of(accel)
+    north, east, down = tilt.level(mag)
+    magnetic = wrap_360(np.degrees(np.arctan2(east, north)))
     true = None if declination_deg is None else wrap_360(magnetic + declination_deg)
     dip = np.degrees(np.arctan2(down, np.hypot(north, east)))
-    return Headings(roll_deg=roll, pitch_deg=pitch, magnetic_deg=magnetic, true_deg=true, dip_deg=dip)
+    return Headings(roll_deg=tilt.roll_deg, pitch_deg=tilt.pitch_deg, magnetic_deg=magnetic, true_deg=true, dip_deg=dip)
 
 
 def angle_difference_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -27,7 +27,7 @@ from ironcal import frames
 from ironcal.calibration import norm_stats
 from ironcal.errors import InputError
 from ironcal.filtering import design_lowpass, white_noise_from_differences
-from ironcal.heading import angle_difference_deg, tilt_compensated
+from ironcal.heading import Tilt, angle_difference_deg
 from ironcal.units import MAG_UNITS_UT
 
 AXES = ("x", "y", "z")
@@ -329,14 +329,14 @@ def dynamic_analysis(
     if accel is None:
         out["heading"] = None
         return out
-    before, after = tilt_compensated(raw, accel), tilt_compensated(calibrated, accel)
+    tilt = Tilt.of(accel)  # one accelerometer levels both fields
     static = frames.quasi_static(accel, gyro_dps)
     dips = {k: frames.dip_statistics(v, accel, static) for k, v in (("before", raw), ("after", calibrated))}
     out["dip_deg"] = {
         k: None if d is None else {"mean": d.mean_deg, "std": d.spread_deg, "n_samples": d.n_samples}
         for k, d in dips.items()
     }
-    h_raw, h_cal = before.magnetic_deg, after.magnetic_deg
+    h_raw, h_cal = tilt.magnetic_deg(raw), tilt.magnetic_deg(calibrated)
     change = angle_difference_deg(h_cal, h_raw)
     out["heading"] = {
         "change_rms_deg": float(np.sqrt(np.mean(change**2))),
