@@ -566,7 +566,11 @@ def read_recording(
         if not all(present):
             raise InputError(f"{kind} needs three columns, found only {[k for k in keys if k in colmap]}", where=where)
         cols = [colmap[k] for k in keys]
-        return values if cols == list(range(ncols)) else values[:, cols]  # no copy of an mx,my,mz file
+        if cols == list(range(ncols)):
+            return values  # no copy of an mx,my,mz file
+        if cols == list(range(cols[0], cols[0] + 3)):
+            return np.ascontiguousarray(values[:, cols[0] : cols[0] + 3])  # values[:, cols]: a quarter of its CPU
+        return values[:, cols]
 
     def scalar(key: str) -> np.ndarray | None:
         return values[:, colmap[key]] if key in colmap else None
