@@ -12,7 +12,8 @@ must follow a delimiter or an exponent mark), the field ends are found, the 16 b
 are loaded as two 64-bit words (an unaligned view, one gather per word) with the bytes before the field
 masked off, and the rest is arithmetic within the words: the point located and taken out, eight digits to
 an integer in three multiplications (Lemire's method). A field is then an integer M and a count q of
-digits after the point, and its value is M / 10^q. With M < 2^53 and q ≤ 15 both are exact doubles and one
+digits after the point, and its value is M / 10^q. A block whose fields all hold at most eight characters
+(a magnetometer's ``13.65``, ``-512``) needs the second word only: half the work. With M < 2^53 and q ≤ 15 both are exact doubles and one
 IEEE division is correctly rounded: exactly the double ``strtod`` (and ``float``, ``numpy.loadtxt``)
 returns (Clinger's fast path). Any other field sends the block to the caller. Fields with an exponent
 (``%.9g`` writes one for values below 10⁻⁴, an accelerometer axis near zero) are few: ``float`` parses them,
@@ -136,6 +137,34 @@ def parse_block(block: bytes, ncols: int, delim: str) -> np.ndarray | None:
     padded = np.zeros(len(a) + 16, np.uint8)
     padded[16:] = code
     words = np.ndarray((len(padded) - 7,), np.uint64, padded, 0, (1,))  # the word at every byte offset
+    if lens.max() <= 8:  # every field within the word before its end: half the work
+        fields = _short_fields(words, ends, lens)
+    else:
+        fields = _long_fields(words, ends, lens)
+    if fields is None:
+        return None
+    mantissa, places, has_point = fields
+    n_digits = lens - has_point - sign[starts]
+    if with_e is not None:
+        n_digits[with_e] = 1
+    if n_digits.min() < 1:
+        return None  # a field of a sign or a point alone
+    values = mantissa.astype(np.float64)
+    values /= _SIGNED_POW10[places + minus[starts] * MAX_FIELD]
+    if with_e is not None:
+        try:
+            values[with_e] = [float(block[starts[i] : ends[i]]) for i in with_e.tolist()]
+        except ValueError:
+            return None
+        if not np.all(np.isfinite(values[with_e])):
+            return None  # beyond a double: loadtxt's, and the caller's error
+    return values.reshape(-1, ncols)
+
+
+def _long_fields(words: np.ndarray, ends: np.ndarray, lens: np.ndarray):
+    """(mantissa, places, has_point) of fields of at most 16 bytes, from the two words before each field's end
+    (``words`` the word at every offset of the digit values, points marked by their top bit); None when a field
+    holds two points or its digits reach 2^53."""
     lo, hi = words[ends], words[ends + 8]  # the 16 bytes before each field's end
     keep_lo, keep_hi = _MASKS["keep"]
     lo &= keep_lo[lens]
@@ -144,11 +173,6 @@ def parse_block(block: bytes, ncols: int, delim: str) -> np.ndarray | None:
     if not _at_most_one(points_lo, points_hi):
         return None
     has_point = (points_lo | points_hi) != 0
-    n_digits = lens - has_point - sign[starts]
-    if with_e is not None:
-        n_digits[with_e] = 1
-    if n_digits.min() < 1:
-        return None  # a field of a sign or a point alone
     digits_lo, digits_hi = lo & _DIGITS, hi & _DIGITS
     if has_point.any():  # take the point out: the bytes before it move one place to the right
         point_at = _index(points_lo, points_hi, 7)
@@ -166,13 +190,26 @@ def parse_block(block: bytes, ncols: int, delim: str) -> np.ndarray | None:
     mantissa = _sixteen(digits_lo, digits_hi)
     if mantissa.max() >= _TWO53:
         return None
-    values = mantissa.astype(np.float64)
-    values /= _SIGNED_POW10[places + minus[starts] * MAX_FIELD]
-    if with_e is not None:
-        try:
-            values[with_e] = [float(block[starts[i] : ends[i]]) for i in with_e.tolist()]
-        except ValueError:
-            return None
-        if not np.all(np.isfinite(values[with_e])):
-            return None  # beyond a double: loadtxt's, and the caller's error
-    return values.reshape(-1, ncols)
+    return mantissa, places, has_point
+
+
+def _short_fields(words: np.ndarray, ends: np.ndarray, lens: np.ndarray):
+    """:func:`_long_fields` of fields of at most 8 bytes: the second word alone (the first is all masked off,
+    and a point is at a window index of 8 or more); the same numbers."""
+    hi = words[ends + 8]
+    hi &= _MASKS["keep"][1][lens]
+    points_hi = hi & _POINTS
+    if not np.all(np.bitwise_count(points_hi) <= 1):
+        return None
+    has_point = points_hi != 0
+    digits_hi = hi & _DIGITS
+    if has_point.any():
+        rank = ((points_hi >> _U[7]) * _BYTE_RANK) >> _U[56]  # k + 1 for a point at byte k of the word, 0 for none
+        point_at = _RANK_INDEX[(rank * _U[9]).view(np.int64)]
+        places = _PLACES[point_at]
+        left_hi = digits_hi & _MASKS["below_point"][1][point_at]
+        digits_hi &= _MASKS["above_point"][1][point_at]
+        digits_hi |= left_hi << _U[8]
+    else:
+        places = np.zeros(len(ends), np.int64)
+    return _eight(digits_hi), places, has_point
