@@ -92,9 +92,9 @@ def subsample(n: int, max_points: int) -> np.ndarray:
 #: is drawn through the minimum and maximum of consecutive blocks of samples (its envelope, as a dense line
 #: would look at this resolution).
 MAX_LINE_POINTS = 20000
-#: Blocks of such an envelope: a panel is about 300 px wide, so three or more per pixel column. Agg's time
+#: Blocks of such an envelope: a panel is about 300 px wide, so two or more per pixel column. Agg's time
 #: grows with the strokes drawn (a line of 20 000 points 0.3 s, of 2 000 points 0.1 s).
-ENVELOPE_BLOCKS = 1000
+ENVELOPE_BLOCKS = 600
 
 
 def envelope(x: np.ndarray, y: np.ndarray, max_points: int = MAX_LINE_POINTS) -> tuple[np.ndarray, np.ndarray]:
