@@ -96,7 +96,8 @@ def calibration_coverage(calibrated: np.ndarray, used: np.ndarray | None = None)
 
     The one coverage figure of ironcal: ``fit`` checks it and ``report`` draws it."""
     calibrated = np.asarray(calibrated, dtype=float)
-    return coverage(calibrated if used is None else calibrated[np.asarray(used, dtype=bool)])
+    used = None if used is None else np.asarray(used, dtype=bool)
+    return coverage(calibrated if used is None or used.all() else calibrated[used])
 
 
 @dataclass(frozen=True)

@@ -148,6 +148,12 @@ def build_report(
     ] + left_out
     flags = _flags(rec, cal, notes)
     usable = np.ones(len(rec), bool) if rec.overflow is None else ~rec.overflow
+    every = bool(usable.all())
+
+    def used(a: np.ndarray) -> np.ndarray:
+        """The rows of ``a`` that are usable samples (no copy when all are)."""
+        return a if every else a[usable]
+
     field_label = cal.extra.get("field", {}).get("source", "calibration")
     if cal.extra.get("horizontal_only"):
         notes.append(
@@ -172,7 +178,7 @@ def build_report(
     report.add(
         "norm_histogram",
         "|B| before and after calibration; F marked.",
-        F.norm_histogram_figure(raw[usable], cal_v[usable], inp, outp, norm, field_label),
+        F.norm_histogram_figure(used(raw), used(cal_v), inp, outp, norm, field_label),
     )
     report.add(
         "time_series",
@@ -220,13 +226,13 @@ def build_report(
 
     gyro = rec.gyro_dps()
     dynamic = dynamic_analysis(
-        _raw_in_accel_axes(raw, cal)[usable],
-        cal_v[usable],
+        used(_raw_in_accel_axes(raw, cal)),
+        used(cal_v),
         inp,
         outp,
-        None if accel is None else accel[usable],
-        None if true_h is None else true_h[usable],
-        gyro_dps=None if gyro is None else gyro[usable],
+        None if accel is None else used(accel),
+        None if true_h is None else used(true_h),
+        gyro_dps=None if gyro is None else used(gyro),
     )
     flight = add_flight_part(report, rec, cal, raw, notes)
     summary = {
