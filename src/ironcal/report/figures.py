@@ -20,6 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import LinearSegmentedColormap, Normalize
 from matplotlib.figure import Figure
+from matplotlib.layout_engine import PlaceHolderLayoutEngine
 from matplotlib.ticker import MaxNLocator
 
 from ironcal.heading import angle_difference_deg
@@ -74,10 +75,23 @@ def _figure(height: float, layout: Literal["constrained", "compressed", "tight"]
 
 
 def png_bytes(fig: Figure) -> bytes:
-    """The figure rendered as PNG (Agg)."""
+    """The figure rendered as PNG (Agg).
+
+    A figure with a layout engine is laid out once here, and saved with the engine off: ``savefig`` would
+    otherwise draw the whole figure once without rendering only to run the engine (then turn it off and
+    draw for real), a third to a half of its time. The same layout, the same bytes."""
     buf = io.BytesIO()
     with _style():
-        fig.savefig(buf, format="png", dpi=DPI)
+        engine = fig.get_layout_engine()
+        if engine is None or isinstance(engine, PlaceHolderLayoutEngine):
+            fig.savefig(buf, format="png", dpi=DPI)
+            return buf.getvalue()
+        engine.execute(fig)
+        fig.set_layout_engine("none")
+        try:
+            fig.savefig(buf, format="png", dpi=DPI)
+        finally:
+            fig.set_layout_engine(engine)
     return buf.getvalue()
 
 
