@@ -116,12 +116,11 @@ def _general(x: np.ndarray, precision: int):
     e0 = np.floor((np.frexp(ax_safe)[1] - 1) * _LOG10_2).astype(np.int64)  # floor(log10), or one less
     top = 10.0 ** (precision - 1)
     s, ok = _scaled(ax_safe, precision - 1 - e0)
-    for step in (-1, 1):  # log10 can be one off near powers of ten
-        off = (s < top) if step < 0 else (s >= 10 * top)
-        if off.any():
-            e0 = np.where(off, e0 + step, e0)
-            s2, ok2 = _scaled(ax_safe, precision - 1 - e0)
-            s, ok = np.where(off, s2, s), np.where(off, ok2, ok)
+    for step in (-1, 1):  # log10 can be one off near powers of ten (about one value in six): those again
+        off = np.flatnonzero((s < top) if step < 0 else (s >= 10 * top))
+        if len(off):
+            e0[off] += step
+            s[off], ok[off] = _scaled(ax_safe[off], precision - 1 - e0[off])
     r, ok = _rounded(s, ok)
     carry = r >= 10 * top
     r = np.where(carry, top, r)
@@ -145,12 +144,15 @@ def _trailing_zeros(r: np.ndarray, most: int) -> np.ndarray:
     one (0 for r = 0)."""
     q = r.astype(np.int32) if r.max(initial=0) < 2**31 else r  # int32 divides twice as fast
     count = np.zeros(len(r), np.int64)
-    still = r > 0
-    for _ in range(most):
+    rows = np.flatnonzero(r > 0)
+    q = q[rows]
+    for _ in range(most):  # each digit over the values whose digits so far are all zeros (a tenth, then fewer)
+        if not len(rows):
+            break
         next_q = q // 10
-        still &= q == next_q * 10
-        count += still
-        q = next_q
+        zero = q == next_q * 10
+        rows, q = rows[zero], next_q[zero]
+        count[rows] += 1
     return count
 
 
