@@ -569,7 +569,7 @@ def read_recording(
         if cols == list(range(ncols)):
             return values  # no copy of an mx,my,mz file
         if cols == list(range(cols[0], cols[0] + 3)):
-            return np.ascontiguousarray(values[:, cols[0] : cols[0] + 3])  # values[:, cols]: a quarter of its CPU
+            return values[:, cols[0] : cols[0] + 3]  # a view: no N×3 copy (nor its memory's first-touch faults)
         return values[:, cols]
 
     def scalar(key: str) -> np.ndarray | None:
