@@ -812,7 +812,7 @@ def write_recording(path: str | os.PathLike, rec: Recording, *, force: bool = Fa
     (a calculation that overflowed) is refused with :class:`~ironcal.errors.CalibrationError`, nothing written."""
     out = check_output_path(path, force=force, inputs=inputs)
     names, units = csv_header(rec)
-    table = recording_table(rec)
+    table = rec.mag if names == ["mx", "my", "mz"] else recording_table(rec)  # no copy of a magnetometer alone
     check_finite(table, str(out), "a value of the recording")
     with atomic_write(out) as f:
         axes = f"# axis map: {rec.axis_map}\n" if rec.axis_map else ""
