@@ -95,10 +95,11 @@ class Tilt:
         return cls(roll, pitch, cos_r, sin_r, cos_p, sin_p)
 
     def level(self, mag: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The field ``mag`` (N, 3) levelled: its (north, east, down) components in magnetic coordinates.
+        """The field ``mag`` (N, 3) levelled, as (H cos h, H sin h, Z): the horizontal field H along and across
+        the heading h, and the vertical field Z (down), so that h = atan2 of the second over the first.
 
-        Ry(pitch) Rx(roll) m = Rz(heading).T m_ned, whose first two rows are the horizontal field seen along
-        the heading: (H cos h, -H sin h); ``east`` is returned with its sign flipped back."""
+        Ry(pitch) Rx(roll) m = Rz(heading).T m_ned, whose first two rows are (H cos h, -H sin h): the
+        second is returned with its sign flipped."""
         mx, my, mz = _columns(mag)
         up = my * self.sin_r
         up += mz * self.cos_r
