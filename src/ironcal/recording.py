@@ -566,7 +566,11 @@ def read_recording(
         if not all(present):
             raise InputError(f"{kind} needs three columns, found only {[k for k in keys if k in colmap]}", where=where)
         cols = [colmap[k] for k in keys]
-        return values if cols == list(range(ncols)) else values[:, cols]  # no copy of an mx,my,mz file
+        if cols == list(range(ncols)):
+            return values  # no copy of an mx,my,mz file
+        if cols == list(range(cols[0], cols[0] + 3)):
+            return values[:, cols[0] : cols[0] + 3]  # a view: no N×3 copy (nor its memory's first-touch faults)
+        return values[:, cols]
 
     def scalar(key: str) -> np.ndarray | None:
         return values[:, colmap[key]] if key in colmap else None
@@ -808,7 +812,7 @@ def write_recording(path: str | os.PathLike, rec: Recording, *, force: bool = Fa
     (a calculation that overflowed) is refused with :class:`~ironcal.errors.CalibrationError`, nothing written."""
     out = check_output_path(path, force=force, inputs=inputs)
     names, units = csv_header(rec)
-    table = recording_table(rec)
+    table = rec.mag if names == ["mx", "my", "mz"] else recording_table(rec)  # no copy of a magnetometer alone
     check_finite(table, str(out), "a value of the recording")
     with atomic_write(out) as f:
         axes = f"# axis map: {rec.axis_map}\n" if rec.axis_map else ""
