@@ -5,11 +5,12 @@ are freed) straight from the kernel and unmaps it when freed, and gives the top 
 beyond a trim threshold. The fits allocate and free many such arrays (a (16, N) Jacobian is 0.9 MB
 at N = 7 000), so with the defaults most of them arrive as fresh pages, each page a fault in the
 kernel: ``ironcal fit`` of 7 000 rows took about 40 000 page faults and 0.12 s of system time out of
-0.63 s, against 8 000 and 0.04 s with the settings here (peak memory the same, 10⁶ rows included:
-what is freed is kept for the next array instead of going back to the kernel until the process ends).
+0.63 s, against 8 000 and 0.04 s with the settings here; ``ironcal apply`` of 10⁶ rows 60 000 faults
+against 13 000, ``heading`` 75 000 against 19 000 (0.1–0.3 s of CPU); peak memory the same: what is
+freed is kept for the next array instead of going back to the kernel until the process ends.
 
-Only a command of the short-lived command line calls :func:`keep_freed_memory` (the library never
-changes the process); a user's own settings (:data:`USER_SETTINGS` in the environment) are left as
+Only the short-lived command line calls :func:`keep_freed_memory`, once, when a command reads its input
+(:func:`ironcal.commands.options.read_input`; the library never changes its process); a user's own settings (:data:`USER_SETTINGS` in the environment) are left as
 they are, and on a C library without glibc's ``mallopt`` nothing happens.
 """
 
@@ -25,10 +26,16 @@ M_MMAP_THRESHOLD = -3
 SETTINGS = ((M_MMAP_THRESHOLD, 32 * 2**20), (M_TRIM_THRESHOLD, 256 * 2**20))
 
 
+_done = False
+
+
 def keep_freed_memory() -> bool:
-    """Set :data:`SETTINGS` with glibc's ``mallopt`` (Linux, no user setting); True when both took effect."""
-    if not sys.platform.startswith("linux") or any(name in os.environ for name in USER_SETTINGS):
+    """Set :data:`SETTINGS` with glibc's ``mallopt`` (Linux, no user setting), once per process; True when
+    both took effect (False on a later call)."""
+    global _done
+    if _done or not sys.platform.startswith("linux") or any(name in os.environ for name in USER_SETTINGS):
         return False
+    _done = True
     try:
         import ctypes
 

@@ -24,9 +24,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace, out: TextIO) -> int:
-    from ironcal.allocator import keep_freed_memory
-
-    keep_freed_memory()  # before the arrays of the reading and the fit (see ironcal.allocator)
     from ironcal.pipeline import calibrate
 
     rec = O.read_input(args)

@@ -211,10 +211,10 @@ def add_instance(p, help: str) -> None:
 def read_input(args: argparse.Namespace, path: str | None = None):
     """Read ``path`` (default: the positional ``input``) with the options of :func:`add_input_format` and,
     for the positional input, :func:`add_log_window`."""
-    from ironcal.malloc_tuning import tune_for
+    from ironcal.allocator import keep_freed_memory
     from ironcal.recording import read_recording
 
-    tune_for(path or args.input)  # a large recording: numpy's temporaries reused, not faulted in again
+    keep_freed_memory()  # before the arrays of the reading and the work: reused, not faulted in again
     window = {}
     if path is None and hasattr(args, "window"):
         time_from, time_to = args.window or (None, None)

@@ -103,12 +103,9 @@ def extreme_samples(
         size = float(vectors.median(np.linalg.norm(sub, axis=1)))
         spread = max(spread, MIN_SPREAD_FRACTION * size)
         limit = FAR_FACTOR * spread
-        d = mag - centre
-        far = np.einsum("ij,ij->i", d, d) > limit * limit if spread > 0 and np.isfinite(limit) else np.zeros(n, bool)
     per_ut = MAG_UNITS_UT.get(units)
     reach = SENSOR_REACH_UT / per_ut if per_ut else None
-    if reach is not None:
-        far |= np.abs(mag).max(axis=1) > reach
+    far = _far(mag, centre, limit if spread > 0 and np.isfinite(limit) else None, reach)
     if exclude is not None:
         far &= ~np.asarray(exclude, dtype=bool)
     low, high = SPREAD_RANGE
@@ -121,6 +118,21 @@ def extreme_samples(
             hint="check the recording's units and scale ({param:mag_units})",
         )
     return Extreme(far, centre, limit, reach, units)
+
+
+def _far(mag: np.ndarray, centre: np.ndarray, limit: float | None, reach: float | None) -> np.ndarray:
+    """(N,) the samples further than ``limit`` from ``centre`` or with a component beyond ``reach`` (either
+    None: not checked), in blocks of :data:`ironcal.vectors.BLOCK` rows (no N×3 temporaries)."""
+    far = np.zeros(len(mag), dtype=bool)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for i in range(0, len(mag), vectors.BLOCK):
+            block = mag[i : i + vectors.BLOCK]
+            if limit is not None:
+                d = block - centre
+                far[i : i + len(block)] = np.einsum("ij,ij->i", d, d) > limit * limit
+            if reach is not None:
+                far[i : i + len(block)] |= np.abs(block).max(axis=1) > reach
+    return far
 
 
 def usable_samples(
