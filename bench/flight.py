@@ -41,9 +41,9 @@ from ironcal.sim.vehicle import random_vehicle
 RATE_HZ = 100.0
 
 
-def one_vehicle(seed: int, minutes: float, ekf_tau_s: float = 5.0) -> dict:
+def one_vehicle(seed: int, minutes: float, ekf_tau_s: float = 5.0, ekf_tilt_deg: float = 0.2) -> dict:
     rng = np.random.default_rng(np.random.SeedSequence([seed, 12]))
-    vehicle = replace(random_vehicle(rng), ekf_tau_s=ekf_tau_s)
+    vehicle = replace(random_vehicle(rng), ekf_tau_s=ekf_tau_s, ekf_tilt_deg=ekf_tilt_deg)
     field = field_at(Place(*vehicle.place), vehicle.date)
     sensor = random_sensor(rng)
     rec, truth = simulate(
@@ -83,8 +83,11 @@ def main(argv=None, out=sys.stdout) -> int:
     ap.add_argument("--vehicles", type=int, default=10)
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--ekf-tau", type=float, default=5.0, help="correlation time of the EKF's attitude error, s")
+    ap.add_argument(
+        "--ekf-tilt", type=float, default=0.2, help="std of the EKF's roll and pitch error, deg (issue 12 names none)"
+    )
     args = ap.parse_args(argv)
-    rows = [one_vehicle(seed, args.minutes, args.ekf_tau) for seed in range(1, args.vehicles + 1)]
+    rows = [one_vehicle(seed, args.minutes, args.ekf_tau, args.ekf_tilt) for seed in range(1, args.vehicles + 1)]
     print(
         "| vehicle | mounting (°) | motor field (µT/100 A) | model | heading RMS (°) | predicted (°) | mounting error (°) "
         "| predicted (°) | motor error | sphere fit heading RMS (°) |",
