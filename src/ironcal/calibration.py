@@ -363,19 +363,9 @@ def _array(doc: dict, key: str, shape: tuple, where: str) -> np.ndarray:
     return value
 
 
-def norm_stats(vectors: np.ndarray, units: str) -> dict:
-    """Statistics of |v| for vectors (N, 3): mean, std, min, max (``units``) and spread = std/mean in %.
+def norm_stats(v: np.ndarray, units: str) -> dict:
+    """Statistics of |v| for vectors v (N, 3): mean, std, min, max (``units``) and spread = std/mean in %.
 
     The spread is None when the mean is 0.
     """
-    norms = np.linalg.norm(vectors, axis=1)
-    mean = float(norms.mean())
-    std = float(norms.std())
-    return {
-        "units": units,
-        "mean": mean,
-        "std": std,
-        "min": float(norms.min()),
-        "max": float(norms.max()),
-        "spread_percent": 100.0 * std / mean if mean > 0 else None,
-    }
+    return vectors.length_stats(v, units)
