@@ -67,12 +67,21 @@ def percentage(text: str) -> float:
 
 def positive_int(text: str) -> int:
     """A whole number >= 1."""
+    return _whole(text, 1, "is not at least 1")
+
+
+def count_int(text: str) -> int:
+    """A whole number >= 0."""
+    return _whole(text, 0, "is negative")
+
+
+def _whole(text: str, least: int, below: str) -> int:
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text} is not at least 1")
+    if value < least:
+        raise argparse.ArgumentTypeError(f"{text} {below}")
     return value
 
 

@@ -49,7 +49,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--defects",
-        type=_count,
+        type=O.count_int,
         metavar="K",
         help="with --fleet: how many units get a defect, the four kinds in turn (default: 4, at most N/4)",
     )
@@ -227,17 +227,6 @@ def _motion(args: argparse.Namespace):
             if v is not None
         },
     )
-
-
-def _count(text: str) -> int:
-    """A whole number >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text} is negative")
-    return value
 
 
 def run(args: argparse.Namespace, out: TextIO) -> int:
