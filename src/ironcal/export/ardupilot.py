@@ -85,20 +85,7 @@ def write(cal: Calibration, opts: Options) -> Exported:
     instance = _instance(opts.instance)
     n = names(instance)
     c = converted(cal, "mG", "mG", opts, "ArduPilot")
-    if opts.orient is not None and opts.orient not in rotations.ARDUPILOT:
-        raise InputError(
-            f"{opts.orient} is not an ArduPilot rotation (COMPASS_ORIENT)",
-            where="--orient",
-            hint=f"use one of {', '.join(map(str, rotations.ARDUPILOT))}",
-        )
-    mount = np.eye(3) if opts.orient is None else rotations.rotation_matrix(NAME, opts.orient)
-    split = rotations.split_table(mount @ c.matrix, NAME)
-    if split.mirror:
-        raise InputError(
-            "the calibration mirrors an axis (its matrix has a negative determinant): no ArduPilot rotation can",
-            where="--to",
-            hint="export a calibration fitted without a mirrored --axes map; fix the sign where the sensor is read",
-        )
+    mount, split = rotations.split_mounted(c.matrix, NAME, opts.orient, "ArduPilot", "COMPASS_ORIENT")
     r = split.standard
     m = r @ split.shape @ r.T
     ofs = -r @ c.offset

@@ -65,20 +65,7 @@ def write(cal: Calibration, opts: Options) -> Exported:
     i = _instance(opts.instance)
     p = f"CAL_MAG{i}_"
     c = converted(cal, "G", "G", opts, "PX4")
-    if opts.orient is not None and opts.orient not in rotations.PX4:
-        raise InputError(
-            f"{opts.orient} is not a PX4 rotation (CAL_MAGn_ROT)",
-            where="--orient",
-            hint=f"use one of {', '.join(map(str, rotations.PX4))}",
-        )
-    mount = np.eye(3) if opts.orient is None else rotations.rotation_matrix(NAME, opts.orient)
-    split = rotations.split_table(mount @ c.matrix, NAME)
-    if split.mirror:
-        raise InputError(
-            "the calibration mirrors an axis (its matrix has a negative determinant): no PX4 rotation can",
-            where="--to",
-            hint="export a calibration fitted without a mirrored --axes map; fix the sign where the sensor is read",
-        )
+    mount, split = rotations.split_mounted(c.matrix, NAME, opts.orient, "PX4", "CAL_MAGn_ROT")
     s = split.shape
     assert split.value is not None  # split_table always picks an entry of the table
     values: dict[str, float | int] = {

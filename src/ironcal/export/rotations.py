@@ -190,6 +190,32 @@ def split_table(matrix: np.ndarray, name: str, value: int | None = None) -> Spli
     return Split(shape, standard, best, table(name)[best][0], remainder, angle_deg(remainder), mirror)
 
 
+def split_mounted(
+    matrix: np.ndarray, name: str, orient: int | None, target: str, parameter: str
+) -> tuple[np.ndarray, Split]:
+    """The mounting matrix (3, 3) of the board's rotation ``orient`` (a value of table ``name``; None: the
+    identity), as an autopilot (``target``, e.g. "PX4") applies it, and :func:`split_table` of ``matrix``
+    after it. Raises :class:`InputError` for a value not in the table (named by its ``parameter``) and for a
+    mirrored matrix, which no rotation is."""
+    from ironcal.errors import InputError
+
+    if orient is not None and orient not in table(name):
+        raise InputError(
+            f"{orient} is not a {target} rotation ({parameter})",
+            where="--orient",
+            hint=f"use one of {', '.join(map(str, table(name)))}",
+        )
+    mount = np.eye(3) if orient is None else rotation_matrix(name, orient)
+    split = split_table(mount @ matrix, name)
+    if split.mirror:
+        raise InputError(
+            f"the calibration mirrors an axis (its matrix has a negative determinant): no {target} rotation can",
+            where="--to",
+            hint="export a calibration fitted without a mirrored --axes map; fix the sign where the sensor is read",
+        )
+    return mount, split
+
+
 def split_axes(matrix: np.ndarray) -> Split:
     """Split ``matrix`` with the signed permutation (an axis map, mirrors included) nearest to its rotation
     part: what a target that applies its own axis alignment, or none, leaves to the board."""
