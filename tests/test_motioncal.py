@@ -110,11 +110,18 @@ class Forgetful(MotionCalBoard):
         return answer
 
 
-def serve(board):
+def upload_to(board, cal_path, run_cli):
+    """``ironcal upload CAL --protocol motioncal`` to ``board`` running behind a pty; the result."""
     master, slave, path = open_pty()
     thread = threading.Thread(target=board.run, args=(master,), daemon=True)
     thread.start()
-    return master, slave, path, thread
+    try:
+        return run_cli("upload", cal_path, "--port", path, "--protocol", "motioncal")
+    finally:
+        board.stop_requested = True
+        thread.join(5)
+        os.close(master)
+        os.close(slave)
 
 
 def test_a_board_that_stores_something_else_is_caught(tmp_path, run_cli, monkeypatch):
@@ -122,14 +129,7 @@ def test_a_board_that_stores_something_else_is_caught(tmp_path, run_cli, monkeyp
     cal = truth_calibration("symmetric")
     cal.save(tmp_path / "cal.json")
     board = Forgetful(SimulatedSource("realistic", 1))
-    master, slave, path, thread = serve(board)
-    try:
-        r = run_cli("upload", tmp_path / "cal.json", "--port", path, "--protocol", "motioncal")
-    finally:
-        board.stop_requested = True
-        thread.join(5)
-        os.close(master)
-        os.close(slave)
+    r = upload_to(board, tmp_path / "cal.json", run_cli)
     assert r.code == 2 and "did not echo the calibration sent: offset" in r.err and "hint" in r.err
 
 
@@ -138,12 +138,5 @@ def test_a_board_that_never_echoes(tmp_path, run_cli, monkeypatch):
     truth_calibration().save(tmp_path / "cal.json")
     board = MotionCalBoard(SimulatedSource("realistic", 1), echo_every=10**9)
     board.echo = lambda: b""  # a sketch that prints Raw: only
-    master, slave, path, thread = serve(board)
-    try:
-        r = run_cli("upload", tmp_path / "cal.json", "--port", path, "--protocol", "motioncal")
-    finally:
-        board.stop_requested = True
-        thread.join(5)
-        os.close(master)
-        os.close(slave)
+    r = upload_to(board, tmp_path / "cal.json", run_cli)
     assert r.code == 2 and "no Cal1:/Cal2: echo" in r.err and "Raw: lines seen" in r.err
