@@ -26,6 +26,16 @@ def test_on_linux_the_settings_take_effect_once(monkeypatch):
     assert allocator.keep_freed_memory() is False  # once per process
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc environment variables")
+def test_a_new_process_gets_the_settings_through_its_environment_unless_the_user_has_some(monkeypatch):
+    for name in allocator.USER_SETTINGS:
+        monkeypatch.delenv(name, raising=False)
+    env = allocator.worker_environment()
+    assert env == {"MALLOC_MMAP_THRESHOLD_": str(32 * 2**20), "MALLOC_TRIM_THRESHOLD_": str(256 * 2**20)}
+    monkeypatch.setenv("GLIBC_TUNABLES", "glibc.malloc.trim_threshold=65536")
+    assert allocator.worker_environment() == {}
+
+
 def test_commands_that_set_it_give_the_same_results(tmp_path, monkeypatch):
     monkeypatch.setattr(allocator, "_done", False)
     v = np.random.default_rng(1).normal(size=(500, 3))

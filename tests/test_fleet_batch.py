@@ -8,7 +8,6 @@ killed mid-batch leaves a complete batch; manifests override options per row. No
 
 import csv
 import json
-import logging
 import os
 import shutil
 import signal
@@ -21,8 +20,9 @@ import pytest
 pytest.importorskip("distributed", reason="the fleet extra is not installed: pip install -e '.[fleet]'")
 
 from ironcal import FitOptions, calibrate, read_recording
+from ironcal.allocator import worker_environment
 from ironcal.fleet import plan, prepare_output, read_results, run_batch, write_fleet
-from ironcal.fleet.engine import WORKER_ENV
+from ironcal.fleet.engine import connect
 from ironcal.fleet.family import LIMIT
 from ironcal.fleet.results import NAMES, matrix_of, offset_of
 from ironcal.fleet.task import cal_path
@@ -35,26 +35,11 @@ BAD_FILES = {
 }
 
 
-def local_cluster(workers: int = 2):
-    from distributed import LocalCluster
-
-    return LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        env=WORKER_ENV,
-        silence_logs=logging.ERROR,
-    )
-
-
 @pytest.fixture(scope="module")
 def cluster():
-    """A client of a 2-worker local cluster shared by the tests of this module (per xdist worker)."""
-    from distributed import Client
-
-    with local_cluster() as c, Client(c) as client:
+    """A client of a 2-worker local cluster, as ``ironcal batch`` starts it, shared by the tests of this module
+    (per xdist worker)."""
+    with connect(workers=2) as client:
         yield client
 
 
@@ -190,6 +175,8 @@ def test_a_worker_killed_mid_batch_and_the_batch_completes(fleet, cluster, run_c
     assert killed, "no worker was killed"
     cluster.wait_for_workers(2, timeout=60)  # the nanny started a new worker in its place
     assert pids[killed["worker"]] not in cluster.run(os.getpid).values()
+    expected = worker_environment()  # the new worker starts with the allocator settings too
+    assert all(e == expected for e in cluster.run(lambda: {k: os.environ.get(k) for k in expected}).values())
     assert result.code == 0, result.err
     assert killed["done"] < 30 and killed["tasks"]  # mid-batch, while it ran a task
     rows = read_results(out)

@@ -138,9 +138,19 @@ def connect(scheduler: str | None = None, workers: int | None = None) -> Iterato
         with client:
             yield client
         return
+    import dask
+
+    from ironcal.allocator import worker_environment
     from ironcal.fleet._worker import IgnoreInterrupts
 
-    with warnings.catch_warnings(), _interrupts_ignored():  # the workers start ignoring Ctrl-C (see _worker)
+    # Read by each nanny when it is made, and set before it starts (or restarts) its worker process: the
+    # nanny's ``env`` is applied after the start, too late for malloc.
+    spawn_env = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **worker_environment()}
+    with (
+        dask.config.set({"distributed.nanny.pre-spawn-environ": spawn_env}),
+        warnings.catch_warnings(),
+        _interrupts_ignored(),
+    ):  # the workers start ignoring Ctrl-C (see _worker)
         warnings.filterwarnings("ignore", message="Port .* is already in use")
         cluster = LocalCluster(
             n_workers=workers or os.cpu_count() or 1,
