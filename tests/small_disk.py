@@ -147,3 +147,17 @@ def small_disk(tmp_path: Path, monkeypatch):
     finally:
         if mounted:
             subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+def synced_folders(monkeypatch) -> list[str]:
+    """The folders fsynced from now on, in order (each fsynced descriptor's path, when it is a folder)."""
+    synced, real = [], os.fsync
+
+    def fsync(fd):
+        path = os.readlink(f"/proc/self/fd/{fd}")
+        if os.path.isdir(path):
+            synced.append(path)
+        return real(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    return synced

@@ -75,3 +75,19 @@ def test_an_unwritable_place_is_an_input_error(tmp_path):
         check_output_path(tmp_path / "no" / "such.csv", force=False)
     with pytest.raises(InputError, match="the output file name is empty"):
         check_output_path("", force=False)
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="reads descriptors' paths from /proc")
+def test_the_folder_is_synced_after_the_name_is_given(tmp_path, monkeypatch):
+    import ironcal
+    from ironcal.report.output import write_report
+    from small_disk import synced_folders
+
+    synced = synced_folders(monkeypatch)
+    with atomic_write(tmp_path / "cal.json") as f:
+        f.write("{}")
+    assert synced == [str(tmp_path)]  # a power cut after the rename keeps the new name
+    synced.clear()
+    rec, _ = ironcal.simulate(ironcal.sim.paper_sensor(), ironcal.sim.Motion("sphere"), n_samples=500, seed=2)
+    write_report(rec, ironcal.calibrate(rec, method="paper"), tmp_path / "report")
+    assert synced[-1] == str(tmp_path) and os.path.basename(synced[-2]).startswith(".report.")

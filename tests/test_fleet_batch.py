@@ -294,3 +294,37 @@ def test_batch_compare_finds_the_device_that_drifted(fleet, cluster, run_cli, tm
     assert abs(float(rows["unit0012"]["d_offset_x"]) - 3.0) < 0.5
     assert {d for d, r in rows.items() if r["drift"] == "true"} == {"unit0012"}
     assert all(r["status"] in ("compared", "drift", "not compared") for r in rows.values())
+
+
+def test_a_batch_on_a_full_disk_keeps_whole_calibrations_and_resume_finishes_them(fleet, cluster, run_cli, tmp_path):
+    from ironcal.calibration import Calibration
+    from small_disk import small_disk
+
+    with pytest.MonkeyPatch.context() as mp:
+        disks = small_disk(tmp_path, mp)
+        disk = next(disks)
+        try:
+            if not disk.real:
+                pytest.skip(
+                    "needs a real 64 KB tmpfs (root): the workers are other processes, beyond the injected disk"
+                )
+            folder, _ = fleet
+            pattern, out = str(folder / "unit000[1-4].csv"), disk.path / "batch"
+            disk.fill(2 * 4096)  # room for one calibration (5 KB in two 4 KB pages)
+            first = run_cli("batch", pattern, "-o", out, "--scheduler", cluster.scheduler.address, "--no-display")
+            assert first.code == 2 and "Traceback" not in first.err, first.err
+            assert "the disk is full" in first.err and "--resume then fits only what is missing" in first.err
+            written = sorted(p.name for p in (out / "cal").iterdir())
+            assert written and not any(name.startswith(".") for name in written)  # no temporary left
+            for name in written:  # each one whole
+                Calibration.load(out / "cal" / name)
+            (disk.path / "filler").unlink()
+            again = run_cli("batch", pattern, "-o", out, "--resume", "--scheduler", cluster.scheduler.address)
+            # the tables fit on this disk (5 KB per calibration, 16 KB of tables), the 150 KB fleet page does not
+            assert again.code == 2 and "fleet.html: the disk is full" in again.err, again.err
+            rows = read_results(out)
+            assert len(rows) == 4 and not any("disk" in (r["reason"] or "") for r in rows)
+            assert {r["device_id"] for r in rows if r["resumed"]} == {name.removesuffix(".json") for name in written}
+            assert all(cal_path(out, r["device_id"]).is_file() for r in rows if r["status"] == "ok")
+        finally:
+            disks.close()

@@ -20,6 +20,7 @@ from ironcal.serial.acquire import CsvSink
 from ironcal.serial.decoder import Reading
 from pty_device import DeviceThread
 from small_disk import small_disk as _small_disk
+from small_disk import synced_folders
 
 
 @pytest.fixture
@@ -204,3 +205,11 @@ def test_an_output_never_exists_empty(tmp_path):
     assert len(read_recording(tmp_path / "e.csv")) == 1
     sink.close()
     assert [p.name for p in tmp_path.iterdir()] == ["e.csv"]
+
+
+def test_a_recording_s_name_is_synced_to_its_folder_when_it_appears(tmp_path, monkeypatch):
+    synced = synced_folders(monkeypatch)
+    sink = CsvSink(tmp_path / "s.csv", force=False, comments=[])
+    sink.write(reading(0), "uT", [])  # the first sample publishes the file
+    assert (tmp_path / "s.csv").exists() and synced == [str(tmp_path)]
+    sink.close()

@@ -139,6 +139,21 @@ def _remove_pending() -> None:
         remove(tmp)
 
 
+def sync_folder(path: str | os.PathLike) -> None:
+    """fsync the folder ``path``, so that a name just given in it (a rename, a link) survives a power cut
+    as its file's data does. A file system that cannot sync a folder is left as it is."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # EINVAL: not supported here
+        pass
+    finally:
+        os.close(fd)
+
+
 def new_file_mode(dest: Path) -> int:
     """The permissions of a file written at ``dest``: the old file's, or the usual ones (0666 less the umask)."""
     return stat.S_IMODE(dest.stat().st_mode) if dest.exists() else 0o666 & ~_umask()
@@ -146,7 +161,7 @@ def new_file_mode(dest: Path) -> int:
 
 @contextmanager
 def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[IO]:
-    """Open a temporary file beside ``path``; on success fsync it and rename it to ``path``.
+    """Open a temporary file beside ``path``; on success fsync it, rename it to ``path`` and fsync the folder.
 
     The new file gets the old file's permissions, or the usual ones (0666 less the umask). A write the
     system refuses is an :class:`OutputError` naming the path (the old file is then unchanged and the
@@ -167,6 +182,7 @@ def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[IO]:
         with signals_deferred():
             os.replace(tmp, dest)
             release(tmp)
+        sync_folder(dest.parent)
     except OSError as exc:
         remove(tmp)
         raise write_error(exc, path, kept) from None

@@ -58,6 +58,7 @@ PARAM_FLAGS = {
     "baud": "--baud",
     "format": "--format",
     "force": "--force",
+    "resume": "--resume",
     "motor": "--motor",
     "instance": "--instance",
     "time_from": "--window",

@@ -22,7 +22,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ironcal.errors import InputError
+from ironcal.errors import InputError, OutputError
 from ironcal.fleet.family import Scale, flag
 from ironcal.fleet.inputs import Job
 from ironcal.fleet.results import failed_row, write_results
@@ -211,11 +211,20 @@ def run_batch(
         rows = _run(c, jobs, out, resume=resume, reports=reports, on_row=on_row)
     rows.sort(key=lambda r: r["device_id"])
     scales, common = flag(rows)
-    files = list(write_results(rows, out))
-    if page:
-        from ironcal.fleet.page import write_page
+    try:
+        files = list(write_results(rows, out))
+        if page:
+            from ironcal.fleet.page import write_page
 
-        files.append(write_page(rows, scales, common, out / PAGE))
+            files.append(write_page(rows, scales, common, out / PAGE))
+    except OutputError as exc:  # a full disk at the end: say what stays and how to finish
+        done = sum(r["status"] == "ok" for r in rows)
+        raise OutputError(
+            exc.message,
+            where=exc.where,
+            hint=f"{exc.hint}; the {done} calibrations written stay in {out / CAL_FOLDER}, and "
+            "{param:resume} then fits only what is missing and writes the tables",
+        ) from None
     return BatchResult(rows, out, files, scales, common, started)
 
 

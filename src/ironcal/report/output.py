@@ -12,7 +12,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from ironcal import __version__
-from ironcal.atomic import release, remove, signals_deferred, temporary_folder, write_error
+from ironcal.atomic import release, remove, signals_deferred, sync_folder, temporary_folder, write_error
 from ironcal.errors import CalibrationError, InputError
 from ironcal.report import html as H
 from ironcal.report.build import Report, build_report
@@ -366,6 +366,7 @@ def write_report(
         _write_file(tmp / "summary.json", summary.encode())
         _write_file(tmp / "index.html", page.encode())
         os.chmod(tmp, 0o755)
+        sync_folder(tmp)  # its entries, before the folder gets its name
         with signals_deferred():
             if out.exists():
                 old = temporary_folder(out, ".old")
@@ -380,6 +381,7 @@ def write_report(
             else:
                 os.replace(tmp, out)
             release(tmp)
+        sync_folder(out.parent)
     except OSError as exc:
         remove(tmp)
         raise write_error(exc, out, kept) from None

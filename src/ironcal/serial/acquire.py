@@ -27,6 +27,7 @@ from ironcal.atomic import (
     release,
     remove,
     signals_deferred,
+    sync_folder,
     temporary_file,
     write_error,
 )
@@ -224,6 +225,7 @@ class CsvSink:
                 raise self.failed from None
             release(tmp)
             self._tmp = None
+        sync_folder(self._dest.parent)  # the name too survives a power cut, as the samples fsynced since do
 
     def write(self, r: Reading, mag_units: str, extra_comments: list[str]) -> None:
         """Append one sample (``mag`` in ``mag_units``, accel g, gyro deg/s, temp degC); raises
