@@ -201,3 +201,39 @@ def test_sigkill_before_the_first_sample_leaves_no_file_that_blocks_the_rerun(tm
         stdout, stderr = again.communicate(timeout=120)
     assert again.returncode == 0, stderr
     assert len(read_recording(out)) == 20
+
+
+@pytest.mark.parametrize("name", SIGNALS)
+def test_a_signal_while_the_live_page_records_stops_it_with_a_whole_recording(tmp_path, name):
+    pytest.importorskip("aiohttp", reason="the live extra is not installed: pip install -e '.[live]'")
+    import re
+    import urllib.request
+
+    argv = ["live", "--sim", "--no-browser", "--output-dir", tmp_path, "--http-port", "0"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ironcal", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        url = None
+        while url is None:  # the page's address is printed once it listens
+            line = proc.stdout.readline()
+            assert line, f"ended before serving: {proc.communicate()}"
+            url = next(iter(re.findall(r"open (http://\S+/\?token=\S+)", line)), None)
+        base, token = url.split("/?token=")
+        start = urllib.request.Request(f"{base}/api/record/start", data=b"{}", headers={"X-Ironcal-Token": token})
+        urllib.request.urlopen(start, timeout=30).read()
+        recordings = lambda: sorted(tmp_path.glob("recording-*.csv"))  # noqa: E731
+        wait_for(lambda: recordings() and rows(recordings()[0]) >= 50, proc, "50 recorded rows")
+        proc.send_signal(SIGNALS[name])
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0 and stderr == "", stderr
+    assert "stopped after" in stdout and "last recording: " in stdout
+    (path,) = recordings()
+    assert len(read_recording(path)) >= 50
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]  # no temporary left

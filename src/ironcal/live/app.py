@@ -127,6 +127,11 @@ async def _bind(runner: web.AppRunner, hosts: list[str], port: int, say) -> int:
     return port
 
 
+#: The signals that stop the page as Ctrl-C does: the recording in progress is closed whole, exit 0 (a closed
+#: terminal, SIGHUP, included, as for ``ironcal acquire``).
+STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
 async def _serve(opts: LiveOptions, out: TextIO) -> dict:
     def say(text: str) -> None:
         print(f"ironcal live: {text}", file=out, flush=True)
@@ -171,12 +176,12 @@ async def _serve(opts: LiveOptions, out: TextIO) -> dict:
             say("no graphical display here: open the URL above in a browser on this computer")
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in STOP_SIGNALS:
             loop.add_signal_handler(sig, stop.set)
         try:
             await stop.wait()
         finally:
-            for sig in (signal.SIGINT, signal.SIGTERM):
+            for sig in STOP_SIGNALS:
                 loop.remove_signal_handler(sig)
     finally:
         link.stop()
