@@ -237,3 +237,27 @@ def test_a_signal_while_the_live_page_records_stops_it_with_a_whole_recording(tm
     (path,) = recordings()
     assert len(read_recording(path)) >= 50
     assert [p.name for p in tmp_path.iterdir()] == [path.name]  # no temporary left
+
+
+@pytest.mark.parametrize("name", SIGNALS)
+def test_a_signal_during_board_fit_ends_the_fit_with_its_result_and_files(tmp_path, name):
+    cal, rec = tmp_path / "cal.json", tmp_path / "fit.csv"
+    with DeviceThread(seed=5, stopped=True, speed=10.0) as dev:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "ironcal", "board-fit", "--port", dev.path, "--no-display", "--field", "40.4"]
+            + ["-o", str(cal), "--record", str(rec)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        wait_for(lambda: rows(rec) >= 1500, proc, "1500 recorded samples")  # enough turns for the paper's fit
+        proc.send_signal(SIGNALS[name])
+        stdout, stderr = proc.communicate(timeout=60)
+        fitting = dev.device.state.fit_running
+    assert proc.returncode == 0, stderr
+    assert "board fit (paper (on board))" in stdout and "host check: fit_paper of the same samples agrees" in stdout
+    assert not fitting  # the fit was ended on the board ($ICFITEND)
+    from ironcal.calibration import Calibration
+
+    assert Calibration.load(cal).n_samples == len(read_recording(rec)) >= 1500
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.json", "fit.csv"]

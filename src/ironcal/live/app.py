@@ -8,7 +8,6 @@ fit and releases the port.
 import asyncio
 import contextlib
 import os
-import signal
 import socket
 import sys
 import threading
@@ -24,7 +23,7 @@ from ironcal.live.fitter import Fitter
 from ironcal.live.link import SerialLink
 from ironcal.live.samples import Samples
 from ironcal.live.server import LiveServer
-from ironcal.serial.acquire import open_port
+from ironcal.serial.acquire import STOP_SIGNALS, open_port
 from ironcal.serial.formats import PlainSpec
 
 if TYPE_CHECKING:
@@ -125,11 +124,6 @@ async def _bind(runner: web.AppRunner, hosts: list[str], port: int, say) -> int:
         bound += 1
         port = port or runner.addresses[-1][1]
     return port
-
-
-#: The signals that stop the page as Ctrl-C does: the recording in progress is closed whole, exit 0 (a closed
-#: terminal, SIGHUP, included, as for ``ironcal acquire``).
-STOP_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 
 
 async def _serve(opts: LiveOptions, out: TextIO) -> dict:
