@@ -1,5 +1,8 @@
 """The recorder without a real port: reconnecting after a lost port, the CSV layout, coverage tracking."""
 
+import os
+import stat
+
 import numpy as np
 import pytest
 import serial
@@ -125,7 +128,8 @@ def test_rows_reach_the_disk_within_a_second(tmp_path, monkeypatch):
 
     synced = []
     monkeypatch.setattr(A.time, "monotonic", lambda: now[0])
-    monkeypatch.setattr(A.os, "fsync", lambda fd: synced.append(now[0]))
+    folder_synced = lambda fd: stat.S_ISDIR(os.fstat(fd).st_mode)  # noqa: E731 (once, when the file is named)
+    monkeypatch.setattr(A.os, "fsync", lambda fd: None if folder_synced(fd) else synced.append(now[0]))
     port = SlowPort([P.encode(HELLO), lines(range(3))])  # then silence
     sink = CsvSink(tmp_path / "f.csv", force=False, comments=[])
     Recorder(port, "/dev/fake", StreamDecoder("ironcal"), sink, Limits(duration_s=3.0), clock=lambda: now[0]).run()
