@@ -328,3 +328,19 @@ def test_a_batch_on_a_full_disk_keeps_whole_calibrations_and_resume_finishes_the
             assert all(cal_path(out, r["device_id"]).is_file() for r in rows if r["status"] == "ok")
         finally:
             disks.close()
+
+
+def test_each_calibration_is_fsynced_by_its_task_and_their_folder_once_by_the_batch(
+    fleet, cluster, tmp_path, monkeypatch
+):
+    from ironcal.fleet.task import run_job
+    from small_disk import synced_folders
+
+    folder, _ = fleet
+    jobs = plan([str(folder / "unit000[1-4].csv")], options=FitOptions())
+    out = prepare_output(tmp_path / "out", force=False, resume=False)
+    synced = synced_folders(monkeypatch)
+    run_job(jobs[0], str(out))  # in this process: the file fsynced, not its folder
+    assert synced == [] and cal_path(out, jobs[0].device_id).is_file()
+    run_batch(jobs, out, client=cluster, page=False)  # the tasks run on the workers; the folder synced here
+    assert synced == [str(out / "cal"), str(out), str(out)]  # cal/ once, then results.parquet's and .csv's

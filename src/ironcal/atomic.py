@@ -160,8 +160,10 @@ def new_file_mode(dest: Path) -> int:
 
 
 @contextmanager
-def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[IO]:
-    """Open a temporary file beside ``path``; on success fsync it, rename it to ``path`` and fsync the folder.
+def atomic_write(path: str | os.PathLike, mode: str = "w", *, sync_name: bool = True) -> Iterator[IO]:
+    """Open a temporary file beside ``path``; on success fsync it, rename it to ``path`` and fsync the folder
+    (about 10 ms on an ext4 disk; ``sync_name`` False leaves that to the caller, who writes many files and
+    calls :func:`sync_folder` once).
 
     The new file gets the old file's permissions, or the usual ones (0666 less the umask). A write the
     system refuses is an :class:`OutputError` naming the path (the old file is then unchanged and the
@@ -182,7 +184,8 @@ def atomic_write(path: str | os.PathLike, mode: str = "w") -> Iterator[IO]:
         with signals_deferred():
             os.replace(tmp, dest)
             release(tmp)
-        sync_folder(dest.parent)
+        if sync_name:
+            sync_folder(dest.parent)
     except OSError as exc:
         remove(tmp)
         raise write_error(exc, path, kept) from None

@@ -194,12 +194,13 @@ class Calibration:
             ) from None
         return text
 
-    def save(self, path: str | os.PathLike, *, force: bool = False, inputs: tuple = ()) -> None:
+    def save(self, path: str | os.PathLike, *, force: bool = False, inputs: tuple = (), sync_name: bool = True) -> None:
         """Write the calibration file atomically; refuses an existing file unless ``force``, and a calibration
-        that would not read back (:meth:`checked`: nothing is written then)."""
+        that would not read back (:meth:`checked`: nothing is written then). ``sync_name``: see
+        :func:`ironcal.atomic.atomic_write`."""
         out = check_output_path(path, force=force, inputs=inputs)
         text = self.checked(str(out))
-        with atomic_write(out) as f:
+        with atomic_write(out, sync_name=sync_name) as f:
             f.write(text)
 
     @classmethod

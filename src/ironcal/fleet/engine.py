@@ -22,6 +22,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ironcal.atomic import sync_folder
 from ironcal.errors import InputError, OutputError
 from ironcal.fleet.family import Scale, flag
 from ironcal.fleet.inputs import Job
@@ -208,7 +209,10 @@ def run_batch(
         started = Started(len(jobs), len(info.get("workers", {})), c.scheduler.address, c.dashboard_link, local)
         if on_start:
             on_start(started)
-        rows = _run(c, jobs, out, resume=resume, reports=reports, on_row=on_row)
+        try:
+            rows = _run(c, jobs, out, resume=resume, reports=reports, on_row=on_row)
+        finally:  # the names of the calibrations written, durable once (each file is fsynced by its task)
+            sync_folder(out / CAL_FOLDER)
     rows.sort(key=lambda r: r["device_id"])
     scales, common = flag(rows)
     try:

@@ -107,7 +107,7 @@ def _calibrate(job: Job, target: Path, digest: str, out_dir: str, reports: bool)
         "duration_s": duration,
     }
     target.parent.mkdir(parents=True, exist_ok=True)
-    cal.save(target, force=True, inputs=(job.path, job.accel_path))
+    cal.save(target, force=True, inputs=(job.path, job.accel_path), sync_name=False)  # run_batch syncs cal/ once
     if reports:
         from ironcal.report import write_report
 
