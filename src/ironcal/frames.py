@@ -148,6 +148,19 @@ def symmetric_calibration(matrix: np.ndarray) -> np.ndarray:
     return eigvec @ np.diag(np.sqrt(eigval)) @ eigvec.T
 
 
+def _candidate_dips_deg(mag: np.ndarray, accel: np.ndarray, maps: np.ndarray) -> np.ndarray:
+    """Dips (M, N), degrees, of field ``mag`` (N, 3) taken into the accelerometer's axes by each signed
+    permutation of ``maps`` (M, 3, 3), given specific force ``accel`` (N, 3): :func:`dip_angles_deg` of
+    ``mag @ P.T`` for every P at once (a signed permutation keeps |v|, so each direction is found once).
+
+    (P u)·d = Σᵢⱼ Pᵢⱼ uⱼ dᵢ: one product of the maps with the outer products d uᵀ of every sample."""
+    unit = np.asarray(mag, dtype=float) / vectors.row_norms(mag)[:, None]
+    down = down_directions(accel)
+    outer = (down[:, :, None] * unit[:, None, :]).reshape(len(unit), 9)  # (N, 9): dᵢ uⱼ at 3 i + j
+    cos = maps.reshape(len(maps), 9) @ outer.T
+    return np.degrees(np.arcsin(np.clip(cos, -1.0, 1.0, out=cos), out=cos), out=cos)
+
+
 @dataclass(frozen=True)
 class AxisDetection:
     """The result of :func:`detect_axis_map`.
@@ -189,7 +202,7 @@ def detect_axis_map(
         )
     mag, accel = np.asarray(mag, dtype=float)[use], np.asarray(accel, dtype=float)[use]
     candidates = signed_permutations()[:24]  # one member of each ±pair; both share the spread
-    dips = np.array([dip_angles_deg(mag @ p.T, accel) for p in candidates])
+    dips = _candidate_dips_deg(mag, accel, candidates)
     spreads = dips.std(axis=1)
     order = np.argsort(spreads)
     best, second = order[0], order[1]
