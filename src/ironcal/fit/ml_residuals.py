@@ -7,6 +7,7 @@ samples, so that the fit can run over a recording in chunks and keep no N×p Jac
 (radians) with numpy alone.
 """
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -240,22 +241,33 @@ def field_map(b, st: _State, lay: _Layout) -> np.ndarray:
 def _shape_columns(b, v, y, out, scale: float = 1.0, e=None, correction=None) -> None:
     """out[k] = scale · vᵀ Bₖ y − correction[k] · e for the basis ``b`` (k, D, D) and columns v, y (D, N).
 
-    Written from the non-zero entries of each Bₖ (one or two in ironcal's bases): a few element-wise
-    products per row, instead of the D² products of v yᵀ and a matrix product.
+    From the D² products vᵢ yⱼ (scaled first), each row the sum of those at the non-zero entries of Bₖ
+    (one or two in ironcal's bases, three for the offset model's identity; all of them 1): a few
+    element-wise sums instead of a matrix product per row.
     """
-    for k, bk in enumerate(b):
+    d = len(v)
+    products = (v[:, None, :] * y[None, :, :]).reshape(d * d, -1)  # vᵢ yⱼ at row D·i + j
+    if scale != 1.0:
+        products *= scale
+    for k, entries in enumerate(_basis_entries(b.tobytes(), b.shape)):
         row = out[k]
-        first = True
-        for i, j in zip(*np.nonzero(bk)):
-            factor = scale * bk[i, j]
-            if first:
-                np.multiply(v[i], y[j], out=row)
-                if factor != 1.0:
-                    row *= factor
-                first = False
-            else:
-                row += v[i] * y[j] if factor == 1.0 else factor * (v[i] * y[j])
-        if first:
+        if not entries:
             row[:] = 0.0
-        if correction is not None:
-            row -= correction[k] * e
+        elif len(entries) == 1:
+            row[:] = products[entries[0]]
+        else:
+            np.add(products[entries[0]], products[entries[1]], out=row)
+            for i in entries[2:]:
+                row += products[i]
+    if correction is not None:
+        out -= correction[:, None] * e
+
+
+@functools.lru_cache(maxsize=16)
+def _basis_entries(data: bytes, shape: tuple[int, ...]) -> tuple[tuple[int, ...], ...]:
+    """The flat indices (D·i + j) of each basis matrix's non-zero entries, for a basis (k, D, D) given by
+    its bytes and shape; every entry must be 1 (as in :func:`ironcal.fit.models.basis`)."""
+    flat = np.frombuffer(data).reshape(shape[0], -1)
+    if not np.all((flat == 0) | (flat == 1)):
+        raise ValueError("the basis matrices' entries must be 0 or 1")
+    return tuple(tuple(int(i) for i in np.flatnonzero(row)) for row in flat)

@@ -51,7 +51,7 @@ def coefficient_names(model: str, axes: str = "xyz") -> list[str]:
 
 def shape_matrix(coeffs: np.ndarray, b: np.ndarray) -> np.ndarray:
     """S = Σₖ aₖ Bₖ (dim, dim) for coefficients (k,) and basis (k, dim, dim)."""
-    return np.tensordot(coeffs, b, axes=1)
+    return (coeffs @ b.reshape(len(b), -1)).reshape(b.shape[1:])
 
 
 def project(s: np.ndarray, b: np.ndarray) -> np.ndarray:
