@@ -8,6 +8,7 @@ samples, so that the fit can run over a recording in chunks and keep no N×p Jac
 """
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,26 +35,27 @@ def rotvec_matrix(rotvec: np.ndarray) -> np.ndarray:
 def matrix_rotvec(rotation: np.ndarray) -> np.ndarray:
     """The rotation vector (3,), radians, angle in [0, π], of a rotation matrix (3, 3).
 
-    Through the unit quaternion (Shepperd's choice of the largest component, stable at every angle).
+    Through the unit quaternion (Shepperd's choice of the largest component, stable at every angle),
+    in Python floats (numpy's calls cost more than the arithmetic on nine numbers).
     """
-    r = np.asarray(rotation, dtype=float)
-    trace = np.trace(r)
-    candidates = [trace, r[0, 0], r[1, 1], r[2, 2]]
-    i = int(np.argmax(candidates))
+    r = np.asarray(rotation, dtype=float).tolist()
+    trace = r[0][0] + r[1][1] + r[2][2]
+    candidates = [trace, r[0][0], r[1][1], r[2][2]]
+    i = candidates.index(max(candidates))
     if i == 0:
-        w = 0.5 * np.sqrt(1.0 + trace)
-        q = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]) / (4.0 * w)
+        w = 0.5 * math.sqrt(1.0 + trace)
+        q = [(r[2][1] - r[1][2]) / (4.0 * w), (r[0][2] - r[2][0]) / (4.0 * w), (r[1][0] - r[0][1]) / (4.0 * w)]
     else:
         a, b, c = i - 1, i % 3, (i + 1) % 3
-        q = np.zeros(3)
-        q[a] = 0.5 * np.sqrt(1.0 + 2.0 * r[a, a] - trace)
-        q[b] = (r[b, a] + r[a, b]) / (4.0 * q[a])
-        q[c] = (r[c, a] + r[a, c]) / (4.0 * q[a])
-        w = (r[c, b] - r[b, c]) / (4.0 * q[a])
+        q = [0.0, 0.0, 0.0]
+        q[a] = 0.5 * math.sqrt(1.0 + 2.0 * r[a][a] - trace)
+        q[b] = (r[b][a] + r[a][b]) / (4.0 * q[a])
+        q[c] = (r[c][a] + r[a][c]) / (4.0 * q[a])
+        w = (r[c][b] - r[b][c]) / (4.0 * q[a])
     if w < 0:
-        w, q = -w, -q
-    s = float(np.sqrt(q @ q))
-    return q * (2.0 * np.arctan2(s, w) / s) if s > 0 else 2.0 * q / w
+        w, q = -w, [-x for x in q]
+    s = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+    return np.array(q) * (2.0 * math.atan2(s, w) / s) if s > 0 else 2.0 * np.array(q) / w
 
 
 def minimal_rotation(start: np.ndarray, end: np.ndarray) -> np.ndarray:
@@ -122,6 +124,112 @@ def parameter_names(model: str, dim: int, rot: bool = False, bias: bool = False,
     return names + (["sin_I"] if incl else [])
 
 
+@dataclass
+class _Point:
+    """The residuals of one block of samples at one state, with what their Jacobians need (see
+    :func:`evaluate`): ``y`` = v − c and ``uh`` = û (D, N), ``n`` = |S y| and ``e`` = n − 1 (N,), ``s`` S
+    (D, D), ``g`` the factor of the magnitude residual (a number with ``lay.field``, else (N,)) and
+    ``grad`` Sᵀ û (D, N) or None; with a force, ``down`` d and ``rd`` Rᵀ d (3, N), ``xn`` |f − b|,
+    ``cos_ud`` û · Rᵀ d (N,); ``r_mag`` (N,) input units and ``r_dip`` (N,) or None the residuals."""
+
+    y: np.ndarray
+    s: np.ndarray
+    uh: np.ndarray
+    n: np.ndarray
+    e: np.ndarray
+    g: float | np.ndarray
+    grad: np.ndarray | None
+    r_mag: np.ndarray
+    down: np.ndarray | None = None
+    rd: np.ndarray | None = None
+    xn: np.ndarray | None = None
+    cos_ud: np.ndarray | None = None
+    r_dip: np.ndarray | None = None
+
+
+def det_small(s: np.ndarray) -> float:
+    """det S of a (D, D) matrix, D ≤ 3 written out (numpy's LU costs more than the sum on 3×3)."""
+    if s.shape == (3, 3):
+        (a, b, c), (d, e, f), (g, h, i) = s.tolist()
+        return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if s.shape == (2, 2):
+        (a, b), (c, d) = s.tolist()
+        return a * d - b * c
+    return float(np.linalg.det(s))
+
+
+def _radius_trace(s: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """tr(S⁻¹Bₖ) (k,) for a shape S (D, D) and basis ``b`` (k, D, D): Σᵢⱼ (S⁻¹)ⱼᵢ (Bₖ)ᵢⱼ."""
+    return b.reshape(len(b), -1) @ np.linalg.inv(s).T.ravel()
+
+
+def evaluate(mag_t, b, st: _State, force_t, lay: _Layout) -> _Point:
+    """The residuals of samples ``mag_t`` (D, N) and specific force ``force_t`` (3, N) or None at ``st``,
+    with what :func:`jacobians` needs (see :func:`residuals`)."""
+    d = mag_t.shape[0]
+    y = mag_t - st.centre[:, None]
+    s = shape_matrix(st.coeffs, b)
+    u = s @ y
+    n = np.sqrt(np.einsum("in,in->n", u, u))
+    if not n.min() > 0:
+        raise CalibrationError("a sample sits exactly at the fitted centre", hint="check the data for zeros")
+    uh = np.divide(u, n, out=u)
+    grad = None
+    g: float | np.ndarray
+    if lay.field:
+        g = abs(det_small(s)) ** (1.0 / d)  # one factor for every sample (and no gradient per sample)
+    else:
+        grad = s.T @ uh  # de/dv = Sᵀ û, (D, N)
+        g = np.sqrt(np.einsum("in,in->n", grad, grad))
+    e = n - 1.0
+    point = _Point(y, s, uh, n, e, g, grad, e / g)
+    if force_t is not None:
+        x = force_t - st.bias[:, None]
+        point.xn = np.sqrt(np.einsum("in,in->n", x, x))
+        point.down = np.divide(x, -point.xn, out=x)
+        point.rd = st.rotation.T @ point.down  # Rᵀ d, (3, N)
+        point.cos_ud = np.einsum("in,in->n", uh, point.rd)
+        point.r_dip = point.cos_ud - st.sin_incl
+    return point
+
+
+def jacobians(pt: _Point, b, st: _State, lay: _Layout) -> tuple[np.ndarray, np.ndarray | None]:
+    """The Jacobians (p, N) of the magnitude and dip residuals (None without a force) at the point
+    :func:`evaluate` gave for ``st`` (see :func:`residuals`)."""
+    d, n_s = pt.y.shape
+    y, s, uh, g = pt.y, pt.s, pt.uh, pt.g
+    j_mag = np.empty((lay.size, n_s))
+    j_mag[d + lay.k :] = 0.0
+    if lay.field:  # one factor g: folded into the small matrices
+        assert isinstance(g, float)  # (one radius for every sample)
+        np.matmul(s.T / -g, uh, out=j_mag[:d])
+        # the radius 1/g = det(S)^(-1/D) moves with S: ∂R/∂aₖ = −(R/D) tr(S⁻¹Bₖ)
+        _shape_columns(b, uh, y, j_mag[d : d + lay.k], 1.0 / g, pt.e, _radius_trace(s, b) / (d * g))
+    else:
+        assert pt.grad is not None
+        np.negative(pt.grad, out=j_mag[:d])
+        _shape_columns(b, uh, y, j_mag[d : d + lay.k])
+        j_mag[: d + lay.k] /= g
+    if pt.r_dip is None:
+        return j_mag, None
+    assert pt.rd is not None and pt.cos_ud is not None and pt.down is not None and pt.xn is not None
+    down = pt.down
+    q = (pt.rd - uh * pt.cos_ud) / pt.n
+    j_dip = np.empty((lay.size, n_s))  # every row is written below: one per fitted parameter
+    j_dip[:d] = -(s.T @ q)
+    _shape_columns(b, q, y, j_dip[d : d + lay.k])
+    wh = st.rotation @ uh
+    if lay.rot:
+        i = lay.start("rot")
+        _cross(wh, down, j_dip[i : i + 3])
+    if lay.bias:
+        i = lay.start("bias")
+        j_dip[i : i + 3] = (wh - down * pt.r_dip - down * st.sin_incl) / pt.xn
+    if lay.incl:
+        j_dip[lay.start("incl")] = -1.0
+    return j_mag, j_dip
+
+
 def residuals(mag_t, b, st: _State, force_t, lay: _Layout, jacobian: bool = True):
     """Magnitude residuals (N,) input units and dip residuals (N,) (or None), with Jacobians (p, N).
 
@@ -131,63 +239,9 @@ def residuals(mag_t, b, st: _State, force_t, lay: _Layout, jacobian: bool = True
     with ``lay.field`` it is 1/radius, radius = det(S)^(−1/D) (field-space residuals in input units),
     and the Jacobian is exact. The shape columns are ∂|S y|/∂aₖ = ûᵀ Bₖ y = vec(Bₖ) · vec(û yᵀ).
     """
-    d, n_s = mag_t.shape
-    y = mag_t - st.centre[:, None]
-    s = shape_matrix(st.coeffs, b)
-    u = s @ y
-    n = np.sqrt(np.einsum("in,in->n", u, u))
-    if not np.all(n > 0):
-        raise CalibrationError("a sample sits exactly at the fitted centre", hint="check the data for zeros")
-    need_unit = jacobian or not lay.field or force_t is not None
-    uh = np.divide(u, n, out=u) if need_unit else None
-    grad = None
-    if lay.field:
-        g = abs(np.linalg.det(s)) ** (1.0 / d)  # one factor for every sample (and no gradient per sample)
-    else:
-        grad = s.T @ uh  # de/dv = Sᵀ û, (D, N)
-        g = np.sqrt(np.einsum("in,in->n", grad, grad))
-    e = n - 1.0
-    r_mag = e / g
-    j_mag = None
-    if jacobian:
-        assert uh is not None  # need_unit holds with a Jacobian
-        j_mag = np.empty((lay.size, n_s))
-        j_mag[d + lay.k :] = 0.0
-        if lay.field:  # one factor g: folded into the small matrices
-            np.matmul(s.T / -g, uh, out=j_mag[:d])
-            # the radius 1/g = det(S)^(-1/D) moves with S: ∂R/∂aₖ = −(R/D) tr(S⁻¹Bₖ)
-            trace = np.einsum("ij,kji->k", np.linalg.inv(s), b) / (d * g)
-            _shape_columns(b, uh, y, j_mag[d : d + lay.k], 1.0 / g, e, trace)
-        else:
-            assert grad is not None
-            np.negative(grad, out=j_mag[:d])
-            _shape_columns(b, uh, y, j_mag[d : d + lay.k])
-            j_mag[: d + lay.k] /= g
-    if force_t is None:
-        return r_mag, j_mag, None, None
-    assert uh is not None  # need_unit holds with a force
-    x = force_t - st.bias[:, None]
-    xn = np.sqrt(np.einsum("in,in->n", x, x))
-    down = np.divide(x, -xn, out=x)
-    rd = st.rotation.T @ down  # Rᵀ d, (3, N)
-    cos_ud = np.einsum("in,in->n", uh, rd)
-    r_dip = cos_ud - st.sin_incl
-    j_dip = None
-    if jacobian:
-        q = (rd - uh * cos_ud) / n
-        j_dip = np.empty((lay.size, n_s))  # every row is written below: one per fitted parameter
-        j_dip[:d] = -(s.T @ q)
-        _shape_columns(b, q, y, j_dip[d : d + lay.k])
-        wh = st.rotation @ uh
-        if lay.rot:
-            i = lay.start("rot")
-            _cross(wh, down, j_dip[i : i + 3])
-        if lay.bias:
-            i = lay.start("bias")
-            j_dip[i : i + 3] = (wh - down * r_dip - down * st.sin_incl) / xn
-        if lay.incl:
-            j_dip[lay.start("incl")] = -1.0
-    return r_mag, j_mag, r_dip, j_dip
+    pt = evaluate(mag_t, b, st, force_t, lay)
+    j_mag, j_dip = jacobians(pt, b, st, lay) if jacobian else (None, None)
+    return pt.r_mag, j_mag, pt.r_dip, j_dip
 
 
 def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
@@ -197,29 +251,22 @@ def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
         out[k] -= a[j] * b[i]
 
 
-def field_factors(mag_t, b, st: _State, lay: _Layout) -> tuple[np.ndarray, np.ndarray]:
-    """For field-space magnitude residuals without the dip (``lay.field``, no gravity): the residuals (N,)
-    in input units and the factors F (D + k + 1, N) whose map :func:`field_map` gives the Jacobian, J = A F.
+def field_factors(pt: _Point, b) -> np.ndarray:
+    """For field-space magnitude residuals without the dip (``lay.field``, no gravity): the factors
+    F (D + k + 1, N) at the point :func:`evaluate` gave, whose map :func:`field_map` gives the Jacobian,
+    J = A F.
 
     F stacks û (D rows), ûᵀ Bₖ y for each basis matrix (k rows) and e = |S y| − 1, so that
     JᵀWJ = A (Σ w F Fᵀ) Aᵀ and JᵀWr = A (Σ F w r): the normal equations without the Jacobian's scalings
-    per sample (:meth:`ironcal.fit.ml_solve.Problem.accumulate`). The same numbers as :func:`residuals` to
-    rounding.
+    per sample (:meth:`ironcal.fit.ml_solve.Problem.accumulate`). The same numbers as :func:`jacobians`
+    to rounding.
     """
-    d, n_s = mag_t.shape
-    y = mag_t - st.centre[:, None]
-    s = shape_matrix(st.coeffs, b)
+    d, n_s = pt.y.shape
     f = np.empty((d + len(b) + 1, n_s))
-    uh = f[:d]
-    np.matmul(s, y, out=uh)
-    n = np.sqrt(np.einsum("in,in->n", uh, uh))
-    if not np.all(n > 0):
-        raise CalibrationError("a sample sits exactly at the fitted centre", hint="check the data for zeros")
-    uh /= n
-    _shape_columns(b, uh, y, f[d:-1])
-    e = np.subtract(n, 1.0, out=f[-1])
-    g = abs(np.linalg.det(s)) ** (1.0 / d)
-    return e / g, f
+    f[:d] = pt.uh
+    _shape_columns(b, pt.uh, pt.y, f[d:-1])
+    f[-1] = pt.e
+    return f
 
 
 def field_map(b, st: _State, lay: _Layout) -> np.ndarray:
@@ -230,11 +277,11 @@ def field_map(b, st: _State, lay: _Layout) -> np.ndarray:
     """
     d, k = lay.dim, len(b)
     s = shape_matrix(st.coeffs, b)
-    g = abs(np.linalg.det(s)) ** (1.0 / d)
+    g = abs(det_small(s)) ** (1.0 / d)
     a = np.zeros((lay.size, d + k + 1))
     a[:d, :d] = -s.T / g
     a[d : d + k, d : d + k] = np.eye(k) / g
-    a[d : d + k, -1] = -np.einsum("ij,kji->k", np.linalg.inv(s), b) / (d * g)
+    a[d : d + k, -1] = -_radius_trace(s, b) / (d * g)
     return a
 
 

@@ -17,7 +17,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ironcal.errors import CalibrationError
-from ironcal.fit.ml_residuals import _Layout, _State, field_factors, field_map, matrix_rotvec, residuals
+from ironcal.fit.ml_residuals import (
+    _Layout,
+    _Point,
+    _State,
+    evaluate,
+    field_factors,
+    field_map,
+    jacobians,
+    matrix_rotvec,
+)
 from ironcal.fit.robust import OUTLIER_Z, loss_rho, loss_weights, mad_scale
 
 MAX_ITER = 40
@@ -54,10 +63,36 @@ class Problem:
     prior_h: np.ndarray  # (p,) prior information of each parameter (rotation, accelerometer bias)
     rot0: np.ndarray  # (3, 3) the prior's centre for the rotation
     floor: float  # smallest σ_mag, input units (noise-free data)
+    #: The last state evaluated and its point, when the samples fit in one block (see :meth:`points`).
+    _last: tuple[tuple, _Point] | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        #: Every sample weighs 1 (no prior weights): Σ w·prior JJᵀ is then Σ w JJᵀ.
+        self.unit_prior = bool(np.all(self.prior == 1.0))
 
     @property
     def n(self) -> int:
         return self.mag_t.shape[1]
+
+    def points(self, st: _State):
+        """(slice, point of :func:`ironcal.fit.ml_residuals.evaluate`) for each chunk of samples at ``st``.
+
+        With one chunk the point of the last state evaluated is kept: the iterations evaluate each state
+        several times (its cost when tried, then its normal equations, its residuals for the flags), and
+        only its Jacobians are new."""
+        single = self.n <= CHUNK
+        if single:
+            key = _state_key(st)
+            if self._last is not None and self._last[0] == key:
+                yield slice(0, self.n), self._last[1]
+                return
+        for i in range(0, self.n, CHUNK):
+            sl = slice(i, min(i + CHUNK, self.n))
+            force = None if self.force_t is None else self.force_t[:, sl]
+            point = evaluate(self.mag_t[:, sl], self.b, st, force, self.lay)
+            if single:
+                self._last = (key, point)
+            yield sl, point
 
     def take(self, index: slice) -> "Problem":
         """The same problem on the samples ``index`` selects (contiguous copies)."""
@@ -75,10 +110,9 @@ class Problem:
 
     def blocks(self, st: _State, jacobian: bool = True):
         """(slice, r_mag, J_mag, r_dip, J_dip) for each chunk of samples (see ``residuals``)."""
-        for i in range(0, self.n, CHUNK):
-            sl = slice(i, min(i + CHUNK, self.n))
-            force = None if self.force_t is None else self.force_t[:, sl]
-            yield (sl, *residuals(self.mag_t[:, sl], self.b, st, force, self.lay, jacobian=jacobian))
+        for sl, pt in self.points(st):
+            j_mag, j_dip = jacobians(pt, self.b, st, self.lay) if jacobian else (None, None)
+            yield sl, pt.r_mag, j_mag, pt.r_dip, j_dip
 
     def residuals(self, st: _State) -> tuple[np.ndarray, np.ndarray | None]:
         """Magnitude residuals (N,) input units and dip residuals (N,) or None, without Jacobians."""
@@ -120,9 +154,8 @@ class Problem:
         """One pass over the samples at ``st``: the sums of :class:`Sums`, with the IRLS weights of ``loss``."""
         p = self.lay.size
         out = Sums(np.empty(self.n), None if self.force_t is None else np.empty(self.n))
-        uniform_prior = bool(np.all(self.prior == self.prior[0]))
         if self.force_t is None and self.lay.field:
-            return self._accumulate_factored(st, sc, loss, out, uniform_prior and self.prior[0] == 1.0)
+            return self._accumulate_factored(st, sc, loss, out)
         q = self.lay.dim + self.lay.k  # the magnitude residual depends on the centre and shape alone
         for sl, rm, jm, rd, jd in self.blocks(st):
             prior = self.prior[sl]
@@ -141,20 +174,19 @@ class Problem:
                 m = len(j)  # the rows of J that are not zero
                 gram = _weighted_gram(j, w)
                 out.gram[kind][:m, :m] += gram
-                out.gram2[kind][:m, :m] += gram if uniform_prior and prior[0] == 1.0 else _weighted_gram(j, w * prior)
+                out.gram2[kind][:m, :m] += gram if self.unit_prior else _weighted_gram(j, w * prior)
                 out.jr[kind][:m] += j @ (w * r)
                 out.cost += float(np.sum(kept * loss_rho(z, loss)))
         out.cost += self._prior_cost(st)
         return out
 
-    def _accumulate_factored(self, st: _State, sc: Scales, loss: str, out: "Sums", unit_prior: bool) -> "Sums":
+    def _accumulate_factored(self, st: _State, sc: Scales, loss: str, out: "Sums") -> "Sums":
         """:meth:`accumulate` for field-space magnitude residuals alone: Σ w F Fᵀ and Σ F w r over the blocks of
         :func:`ironcal.fit.ml_residuals.field_factors`, mapped to JᵀWJ and JᵀWr once at the end."""
         q = self.lay.dim + len(self.b) + 1
         gram, gram2, fr = np.zeros((q, q)), np.zeros((q, q)), np.zeros(q)
-        for i in range(0, self.n, CHUNK):
-            sl = slice(i, min(i + CHUNK, self.n))
-            r, f = field_factors(self.mag_t[:, sl], self.b, st, self.lay)
+        for sl, pt in self.points(st):
+            r, f = pt.r_mag, field_factors(pt, self.b)
             out.rm[sl] = r
             prior = self.prior[sl]
             z = r / sc.sig_m
@@ -162,7 +194,7 @@ class Problem:
             w = kept * loss_weights(z, loss)
             block = _weighted_gram(f, w)
             gram += block
-            gram2 += block if unit_prior else _weighted_gram(f, w * prior)
+            gram2 += block if self.unit_prior else _weighted_gram(f, w * prior)
             fr += f @ (w * r)
             out.cost += float(np.sum(kept * loss_rho(z, loss)))
         a = field_map(self.b, st, self.lay)
@@ -263,6 +295,11 @@ class Problem:
         if rd is not None and dip_ok is not None and dip_ok.any():
             sig_d = float(np.sqrt(np.mean(rd[dip_ok] ** 2)))
         return Scales(max(float(np.sqrt(np.mean(rm[mag_ok] ** 2))), self.floor), sig_d, mag_ok, dip_ok), changed
+
+
+def _state_key(st: _State) -> tuple:
+    """What a state's residuals depend on, as a hashable value (a state may be changed in place)."""
+    return (st.centre.tobytes(), st.coeffs.tobytes(), st.rotation.tobytes(), st.bias.tobytes(), st.sin_incl)
 
 
 @dataclass
