@@ -272,7 +272,7 @@ def _finish(
     :data:`ironcal.fit.ml_solve.GN_REMAINING` standard errors of ``state``); otherwise one more pass."""
     prior, lay = problem.prior, problem.lay
     if sums is None:
-        sums = problem.accumulate(state, sc)
+        sums = problem.accumulate(state, sc, with_cost=False)
     rm, rd, ok = sums.rm, sums.rd, sc.mag_ok
     dof = max(ok.sum() - lay.size, 1)
     sig_m = max(float(np.sqrt(np.sum(prior[ok] * rm[ok] ** 2) / np.sum(prior[ok]) * ok.sum() / dof)), problem.floor)

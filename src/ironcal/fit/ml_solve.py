@@ -65,6 +65,7 @@ class Problem:
     floor: float  # smallest σ_mag, input units (noise-free data)
     #: The last state evaluated and its point, when the samples fit in one block (see :meth:`points`).
     _last: tuple[tuple, _Point] | None = field(default=None, init=False, repr=False)
+    _last_prior: tuple[tuple, np.ndarray] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         #: Every sample weighs 1 (no prior weights): Σ w·prior JJᵀ is then Σ w JJᵀ.
@@ -125,7 +126,14 @@ class Problem:
         return rm, rd
 
     def prior_offset(self, st: _State) -> np.ndarray:
-        """Parameter offsets from the priors' centres (zero where there is no prior)."""
+        """Parameter offsets from the priors' centres (zero where there is no prior); kept for the last
+        state (its cost, then its normal equations)."""
+        key = _state_key(st)
+        if self._last_prior is None or self._last_prior[0] != key:
+            self._last_prior = (key, self._prior_offset(st))
+        return self._last_prior[1]
+
+    def _prior_offset(self, st: _State) -> np.ndarray:
         off = np.zeros(self.lay.size)
         if self.lay.rot:
             i = self.lay.start("rot")
@@ -150,12 +158,13 @@ class Problem:
                 total += np.sum(prior[ok] * loss_rho(rd[ok] / sc.sig_d, loss))
         return float(total + self._prior_cost(st))
 
-    def accumulate(self, st: _State, sc: Scales, loss: str = "linear") -> "Sums":
-        """One pass over the samples at ``st``: the sums of :class:`Sums`, with the IRLS weights of ``loss``."""
+    def accumulate(self, st: _State, sc: Scales, loss: str = "linear", with_cost: bool = True) -> "Sums":
+        """One pass over the samples at ``st``: the sums of :class:`Sums`, with the IRLS weights of ``loss``
+        (the cost only ``with_cost``, else nan)."""
         p = self.lay.size
         out = Sums(np.empty(self.n), None if self.force_t is None else np.empty(self.n))
         if self.force_t is None and self.lay.field:
-            return self._accumulate_factored(st, sc, loss, out)
+            return self._accumulate_factored(st, sc, loss, out, with_cost)
         q = self.lay.dim + self.lay.k  # the magnitude residual depends on the centre and shape alone
         for sl, rm, jm, rd, jd in self.blocks(st):
             prior = self.prior[sl]
@@ -168,7 +177,7 @@ class Problem:
             for kind, r, j, ok, sig in parts:
                 z = r / sig
                 kept = prior * ok
-                w = kept * loss_weights(z, loss)
+                w = _irls_weights(kept, z, loss)
                 if kind not in out.gram:
                     out.gram[kind], out.gram2[kind], out.jr[kind] = np.zeros((p, p)), np.zeros((p, p)), np.zeros(p)
                 m = len(j)  # the rows of J that are not zero
@@ -176,11 +185,12 @@ class Problem:
                 out.gram[kind][:m, :m] += gram
                 out.gram2[kind][:m, :m] += gram if self.unit_prior else _weighted_gram(j, w * prior)
                 out.jr[kind][:m] += j @ (w * r)
-                out.cost += float(np.sum(kept * loss_rho(z, loss)))
-        out.cost += self._prior_cost(st)
+                if with_cost:
+                    out.cost += float(np.sum(kept * loss_rho(z, loss)))
+        out.cost = out.cost + self._prior_cost(st) if with_cost else np.nan
         return out
 
-    def _accumulate_factored(self, st: _State, sc: Scales, loss: str, out: "Sums") -> "Sums":
+    def _accumulate_factored(self, st: _State, sc: Scales, loss: str, out: "Sums", with_cost: bool) -> "Sums":
         """:meth:`accumulate` for field-space magnitude residuals alone: Σ w F Fᵀ and Σ F w r over the blocks of
         :func:`ironcal.fit.ml_residuals.field_factors`, mapped to JᵀWJ and JᵀWr once at the end."""
         q = self.lay.dim + len(self.b) + 1
@@ -191,27 +201,28 @@ class Problem:
             prior = self.prior[sl]
             z = r / sc.sig_m
             kept = prior * sc.mag_ok[sl]
-            w = kept * loss_weights(z, loss)
+            w = _irls_weights(kept, z, loss)
             block = _weighted_gram(f, w)
             gram += block
             gram2 += block if self.unit_prior else _weighted_gram(f, w * prior)
             fr += f @ (w * r)
-            out.cost += float(np.sum(kept * loss_rho(z, loss)))
+            if with_cost:
+                out.cost += float(np.sum(kept * loss_rho(z, loss)))
         a = field_map(self.b, st, self.lay)
         out.gram["mag"], out.gram2["mag"], out.jr["mag"] = a @ gram @ a.T, a @ gram2 @ a.T, a @ fr
-        out.cost += self._prior_cost(st)
+        out.cost = out.cost + self._prior_cost(st) if with_cost else np.nan
         return out
 
-    def normal_equations(self, st: _State, sc: Scales, loss: str) -> tuple[np.ndarray, np.ndarray, float]:
-        """The IRLS Gauss–Newton matrix (p, p), gradient (p,) and cost at ``st``, accumulated chunk by chunk."""
-        sums = self.accumulate(st, sc, loss)
-        return sums.information(sc, self.prior_h), sums.gradient(sc) + self.prior_h * self.prior_offset(st), sums.cost
+    def normal_equations(self, st: _State, sc: Scales, loss: str) -> tuple[np.ndarray, np.ndarray]:
+        """The IRLS Gauss–Newton matrix (p, p) and gradient (p,) at ``st``, accumulated chunk by chunk."""
+        sums = self.accumulate(st, sc, loss, with_cost=False)
+        return sums.information(sc, self.prior_h), sums.gradient(sc) + self.prior_h * self.prior_offset(st)
 
     def solve(self, st: _State, sc: Scales, loss: str) -> tuple[_State, int]:
         """Levenberg–Marquardt from ``st`` with scales and kept samples fixed; returns the state and iterations."""
         lam, current = 1e-4, self.cost(st, sc, loss)
         for iteration in range(1, MAX_ITER + 1):
-            h, grad, _ = self.normal_equations(st, sc, loss)
+            h, grad = self.normal_equations(st, sc, loss)
             diag = np.diag(h).copy()
             diag[diag <= 0] = 1.0
             while True:
@@ -307,7 +318,8 @@ class Sums:
     """What one pass over the samples accumulates, per kind of residual ("mag", "dip"), over the kept
     samples with weights w (prior weight × IRLS weight), unscaled by the residual scales: ``gram`` Σ w JJᵀ
     and ``gram2`` Σ w·prior JJᵀ (p, p) (the sandwich's middle), ``jr`` Σ w J r (p,); ``cost`` Σ prior ρ(r/σ)
-    plus the priors; ``rm``, ``rd`` the residuals (N,) of every sample."""
+    plus the priors (nan when :meth:`Problem.accumulate` was not asked for it); ``rm``, ``rd`` the residuals
+    (N,) of every sample."""
 
     rm: np.ndarray
     rd: np.ndarray | None
@@ -327,6 +339,12 @@ class Sums:
     def gradient(self, sc: Scales) -> np.ndarray:
         """Σ over kinds of Σ w J r / σ² (p,), without the priors."""
         return self._scaled(self.jr, sc, 2)
+
+
+def _irls_weights(kept: np.ndarray, z: np.ndarray, loss: str) -> np.ndarray:
+    """The weights (N,) of the kept samples (``kept`` their prior weights, 0 where left out) for
+    normalised residuals ``z`` (N,): ``kept`` itself for least squares (its IRLS weights are 1)."""
+    return kept if loss == "linear" else kept * loss_weights(z, loss)
 
 
 def _weighted_gram(j: np.ndarray, w: np.ndarray) -> np.ndarray:
