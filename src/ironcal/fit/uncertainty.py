@@ -100,6 +100,9 @@ def direction_rms_deg(w, g, cov, rotation_free=True) -> float:
     if rotation_free:
         gs = remove_rotation(ws, gs)
     wh = ws / np.linalg.norm(ws, axis=1)[:, None]
-    perp = gs - wh[:, :, None] * np.einsum("ni,nip->np", wh, gs)[:, None, :]
-    rows = perp.reshape(-1, len(cov))
-    return float(np.degrees(np.sqrt(np.sum((rows @ cov) * rows) / len(ws))))
+    # Σᵢ tr(Gᵢᵀ Pᵢ Gᵢ Σ) with the projector Pᵢ = I − ŵᵢŵᵢᵀ: all of Gᵢ less its component along ŵᵢ, each
+    # from one p×p sum of products (no (N, 3, p) perpendicular part formed)
+    rows = gs.reshape(-1, len(cov))
+    along = np.einsum("ni,nip->np", wh, gs)
+    total = float(np.sum(cov * (rows.T @ rows)) - np.sum(cov * (along.T @ along)))
+    return float(np.degrees(np.sqrt(max(total, 0.0) / len(ws))))
