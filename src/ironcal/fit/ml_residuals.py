@@ -160,7 +160,20 @@ def det_small(s: np.ndarray) -> float:
 
 def _radius_trace(s: np.ndarray, b: np.ndarray) -> np.ndarray:
     """tr(S⁻¹Bₖ) (k,) for a shape S (D, D) and basis ``b`` (k, D, D): Σᵢⱼ (S⁻¹)ⱼᵢ (Bₖ)ᵢⱼ."""
-    return b.reshape(len(b), -1) @ np.linalg.inv(s).T.ravel()
+    return b.reshape(len(b), -1) @ _inverse_small(s).T.ravel()
+
+
+def _inverse_small(s: np.ndarray) -> np.ndarray:
+    """S⁻¹ (D, D), 3×3 by its cofactors in Python floats (numpy's LU costs more than the arithmetic)."""
+    if s.shape != (3, 3):
+        return np.linalg.inv(s)
+    (a, b, c), (d, e, f), (g, h, i) = s.tolist()
+    co = [e * i - f * h, c * h - b * i, b * f - c * e, f * g - d * i, a * i - c * g, c * d - a * f]
+    co += [d * h - e * g, b * g - a * h, a * e - b * d]
+    det = a * co[0] + b * co[3] + c * co[6]
+    if det == 0:
+        raise np.linalg.LinAlgError("Singular matrix")
+    return np.array(co).reshape(3, 3) / det
 
 
 def evaluate(mag_t, b, st: _State, force_t, lay: _Layout) -> _Point:
@@ -196,6 +209,12 @@ def evaluate(mag_t, b, st: _State, force_t, lay: _Layout) -> _Point:
 def jacobians(pt: _Point, b, st: _State, lay: _Layout) -> tuple[np.ndarray, np.ndarray | None]:
     """The Jacobians (p, N) of the magnitude and dip residuals (None without a force) at the point
     :func:`evaluate` gave for ``st`` (see :func:`residuals`)."""
+    return magnitude_jacobian(pt, b, lay), None if pt.r_dip is None else dip_jacobian(pt, b, st, lay)
+
+
+def magnitude_jacobian(pt: _Point, b, lay: _Layout) -> np.ndarray:
+    """The Jacobian (p, N) of the magnitude residuals at a point of :func:`evaluate` (zero beyond the
+    centre and shape rows)."""
     d, n_s = pt.y.shape
     y, s, uh, g = pt.y, pt.s, pt.uh, pt.g
     j_mag = np.empty((lay.size, n_s))
@@ -210,10 +229,15 @@ def jacobians(pt: _Point, b, st: _State, lay: _Layout) -> tuple[np.ndarray, np.n
         np.negative(pt.grad, out=j_mag[:d])
         _shape_columns(b, uh, y, j_mag[d : d + lay.k])
         j_mag[: d + lay.k] /= g
-    if pt.r_dip is None:
-        return j_mag, None
+    return j_mag
+
+
+def dip_jacobian(pt: _Point, b, st: _State, lay: _Layout) -> np.ndarray:
+    """The Jacobian (p, N) of the dip residuals at a point of :func:`evaluate` with a force."""
     assert pt.rd is not None and pt.cos_ud is not None and pt.down is not None and pt.xn is not None
-    down = pt.down
+    assert pt.r_dip is not None
+    d, n_s = pt.y.shape
+    y, s, uh, down = pt.y, pt.s, pt.uh, pt.down
     q = (pt.rd - uh * pt.cos_ud) / pt.n
     j_dip = np.empty((lay.size, n_s))  # every row is written below: one per fitted parameter
     j_dip[:d] = -(s.T @ q)
@@ -227,7 +251,7 @@ def jacobians(pt: _Point, b, st: _State, lay: _Layout) -> tuple[np.ndarray, np.n
         j_dip[i : i + 3] = (wh - down * pt.r_dip - down * st.sin_incl) / pt.xn
     if lay.incl:
         j_dip[lay.start("incl")] = -1.0
-    return j_mag, j_dip
+    return j_dip
 
 
 def residuals(mag_t, b, st: _State, force_t, lay: _Layout, jacobian: bool = True):
@@ -252,7 +276,7 @@ def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
 
 
 def field_factors(pt: _Point, b) -> np.ndarray:
-    """For field-space magnitude residuals without the dip (``lay.field``, no gravity): the factors
+    """For field-space magnitude residuals (``lay.field``): the factors
     F (D + k + 1, N) at the point :func:`evaluate` gave, whose map :func:`field_map` gives the Jacobian,
     J = A F.
 
@@ -269,18 +293,19 @@ def field_factors(pt: _Point, b) -> np.ndarray:
     return f
 
 
-def field_map(b, st: _State, lay: _Layout) -> np.ndarray:
-    """The map A (p, D + k + 1) from the factors of :func:`field_factors` to the Jacobian of the residuals.
+def field_map(pt: _Point, b, lay: _Layout) -> np.ndarray:
+    """The map A (p, D + k + 1) from the factors of :func:`field_factors` to the Jacobian of the residuals,
+    at the same point of :func:`evaluate`.
 
     Rows: the centre, −Sᵀ/g on û; each shape coefficient aₖ, 1/g on ûᵀ Bₖ y and −(R/D) tr(S⁻¹Bₖ)·R on e
     (the radius R = 1/g moves with S, see :func:`residuals`); the other parameters' rows are zero.
     """
     d, k = lay.dim, len(b)
-    s = shape_matrix(st.coeffs, b)
-    g = abs(det_small(s)) ** (1.0 / d)
+    s, g = pt.s, pt.g
+    assert isinstance(g, float)  # field-space residuals: one radius
     a = np.zeros((lay.size, d + k + 1))
     a[:d, :d] = -s.T / g
-    a[d : d + k, d : d + k] = np.eye(k) / g
+    a[range(d, d + k), range(d, d + k)] = 1.0 / g
     a[d : d + k, -1] = -_radius_trace(s, b) / (d * g)
     return a
 

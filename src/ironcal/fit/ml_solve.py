@@ -21,10 +21,12 @@ from ironcal.fit.ml_residuals import (
     _Layout,
     _Point,
     _State,
+    dip_jacobian,
     evaluate,
     field_factors,
     field_map,
     jacobians,
+    magnitude_jacobian,
     matrix_rotvec,
 )
 from ironcal.fit.robust import OUTLIER_Z, loss_rho, loss_weights, mad_scale
@@ -160,57 +162,36 @@ class Problem:
 
     def accumulate(self, st: _State, sc: Scales, loss: str = "linear", with_cost: bool = True) -> "Sums":
         """One pass over the samples at ``st``: the sums of :class:`Sums`, with the IRLS weights of ``loss``
-        (the cost only ``with_cost``, else nan)."""
-        p = self.lay.size
-        out = Sums(np.empty(self.n), None if self.force_t is None else np.empty(self.n))
-        if self.force_t is None and self.lay.field:
-            return self._accumulate_factored(st, sc, loss, out, with_cost)
-        q = self.lay.dim + self.lay.k  # the magnitude residual depends on the centre and shape alone
-        for sl, rm, jm, rd, jd in self.blocks(st):
-            prior = self.prior[sl]
-            out.rm[sl] = rm
-            parts = [("mag", rm, jm[:q], sc.mag_ok[sl], sc.sig_m)]
-            if rd is not None:
-                assert out.rd is not None and sc.dip_ok is not None and sc.sig_d is not None
-                out.rd[sl] = rd
-                parts.append(("dip", rd, jd, sc.dip_ok[sl], sc.sig_d))
-            for kind, r, j, ok, sig in parts:
-                z = r / sig
-                kept = prior * ok
-                w = _irls_weights(kept, z, loss)
-                if kind not in out.gram:
-                    out.gram[kind], out.gram2[kind], out.jr[kind] = np.zeros((p, p)), np.zeros((p, p)), np.zeros(p)
-                m = len(j)  # the rows of J that are not zero
-                gram = _weighted_gram(j, w)
-                out.gram[kind][:m, :m] += gram
-                out.gram2[kind][:m, :m] += gram if self.unit_prior else _weighted_gram(j, w * prior)
-                out.jr[kind][:m] += j @ (w * r)
-                if with_cost:
-                    out.cost += float(np.sum(kept * loss_rho(z, loss)))
-        out.cost = out.cost + self._prior_cost(st) if with_cost else np.nan
-        return out
+        (the cost only ``with_cost``, else nan).
 
-    def _accumulate_factored(self, st: _State, sc: Scales, loss: str, out: "Sums", with_cost: bool) -> "Sums":
-        """:meth:`accumulate` for field-space magnitude residuals alone: Σ w F Fᵀ and Σ F w r over the blocks of
-        :func:`ironcal.fit.ml_residuals.field_factors`, mapped to JᵀWJ and JᵀWr once at the end."""
-        q = self.lay.dim + len(self.b) + 1
-        gram, gram2, fr = np.zeros((q, q)), np.zeros((q, q)), np.zeros(q)
+        Field-space magnitude residuals (``lay.field``) are summed as Σ w F Fᵀ and Σ F w r over the factors
+        of :func:`ironcal.fit.ml_residuals.field_factors`, mapped to JᵀWJ and JᵀWr once at the end; the
+        others (and the dip residuals) through their Jacobians, the magnitude's over its non-zero rows
+        (centre and shape)."""
+        lay, p = self.lay, self.lay.size
+        out = Sums(np.empty(self.n), None if self.force_t is None else np.empty(self.n))
+        m = lay.dim + len(self.b) + 1 if lay.field else lay.dim + lay.k  # rows of the magnitude's sums
+        mag = _Accumulator(m)
+        dip = _Accumulator(p) if self.force_t is not None else None
         for sl, pt in self.points(st):
-            r, f = pt.r_mag, field_factors(pt, self.b)
-            out.rm[sl] = r
-            prior = self.prior[sl]
-            z = r / sc.sig_m
-            kept = prior * sc.mag_ok[sl]
-            w = _irls_weights(kept, z, loss)
-            block = _weighted_gram(f, w)
-            gram += block
-            gram2 += block if self.unit_prior else _weighted_gram(f, w * prior)
-            fr += f @ (w * r)
-            if with_cost:
-                out.cost += float(np.sum(kept * loss_rho(z, loss)))
-        a = field_map(self.b, st, self.lay)
-        out.gram["mag"], out.gram2["mag"], out.jr["mag"] = a @ gram @ a.T, a @ gram2 @ a.T, a @ fr
-        out.cost = out.cost + self._prior_cost(st) if with_cost else np.nan
+            out.rm[sl] = pt.r_mag
+            prior = None if self.unit_prior else self.prior[sl]
+            j = field_factors(pt, self.b) if lay.field else magnitude_jacobian(pt, self.b, lay)[:m]
+            mag.add(j, pt.r_mag, sc.mag_ok[sl], sc.sig_m, prior, loss, with_cost)
+            if dip is not None:
+                assert out.rd is not None and pt.r_dip is not None and sc.dip_ok is not None and sc.sig_d is not None
+                out.rd[sl] = pt.r_dip
+                dip.add(dip_jacobian(pt, self.b, st, lay), pt.r_dip, sc.dip_ok[sl], sc.sig_d, prior, loss, with_cost)
+        if lay.field:
+            a = field_map(pt, self.b, lay)
+            out.gram["mag"], out.gram2["mag"], out.jr["mag"] = a @ mag.gram @ a.T, a @ mag.gram2 @ a.T, a @ mag.jr
+        else:
+            out.gram["mag"], out.gram2["mag"], out.jr["mag"] = np.zeros((p, p)), np.zeros((p, p)), np.zeros(p)
+            out.gram["mag"][:m, :m], out.gram2["mag"][:m, :m], out.jr["mag"][:m] = mag.gram, mag.gram2, mag.jr
+        if dip is not None:
+            out.gram["dip"], out.gram2["dip"], out.jr["dip"] = dip.gram, dip.gram2, dip.jr
+        cost = mag.cost + (0.0 if dip is None else dip.cost)
+        out.cost = cost + self._prior_cost(st) if with_cost else np.nan
         return out
 
     def normal_equations(self, st: _State, sc: Scales, loss: str) -> tuple[np.ndarray, np.ndarray]:
@@ -339,6 +320,27 @@ class Sums:
     def gradient(self, sc: Scales) -> np.ndarray:
         """Σ over kinds of Σ w J r / σ² (p,), without the priors."""
         return self._scaled(self.jr, sc, 2)
+
+
+class _Accumulator:
+    """The sums of one kind of residual over the blocks: Σ w JJᵀ, Σ w·prior JJᵀ (m, m), Σ w J r (m,) and
+    Σ prior ρ(r/σ), for rows J (m, N) (a Jacobian's or factors')."""
+
+    def __init__(self, m: int):
+        self.gram, self.gram2, self.jr, self.cost = np.zeros((m, m)), np.zeros((m, m)), np.zeros(m), 0.0
+
+    def add(self, j, r, ok, sig: float, prior: np.ndarray | None, loss: str, with_cost: bool) -> None:
+        """One block: rows ``j`` (m, N), residuals ``r`` (N,), kept samples ``ok`` (N,) bool, scale ``sig``,
+        prior weights (N,) or None when every sample weighs 1."""
+        z = r / sig
+        kept = ok * 1.0 if prior is None else prior * ok
+        w = _irls_weights(kept, z, loss)
+        gram = _weighted_gram(j, w)
+        self.gram += gram
+        self.gram2 += gram if prior is None else _weighted_gram(j, w * prior)
+        self.jr += j @ (w * r)
+        if with_cost:
+            self.cost += float(np.sum(kept * loss_rho(z, loss)))
 
 
 def _irls_weights(kept: np.ndarray, z: np.ndarray, loss: str) -> np.ndarray:
