@@ -15,6 +15,7 @@ once both vectors are in one frame.
   the accelerometer frame from the same invariance: ``d_k . (R m_k) = sin I`` for every sample k.
 """
 
+import functools
 import itertools
 import re
 from dataclasses import dataclass, replace
@@ -95,7 +96,13 @@ def map_name(matrix: np.ndarray) -> str | None:
 
 
 def signed_permutations() -> np.ndarray:
-    """All 48 signed permutation matrices (48, 3, 3); the first 24 have determinant +1."""
+    """All 48 signed permutation matrices (48, 3, 3); the first 24 have determinant +1 (a new array each
+    call, built once)."""
+    return _signed_permutations().copy()
+
+
+@functools.cache
+def _signed_permutations() -> np.ndarray:
     mats = []
     for perm in itertools.permutations(range(3)):
         for signs in itertools.product((1, -1), repeat=3):
