@@ -152,13 +152,16 @@ class Problem:
         """Σ weight · ρ(r/σ) over the kept samples, plus the priors."""
         total = 0.0
         for sl, rm, _, rd, _ in self.blocks(st, jacobian=False):
-            ok, prior = sc.mag_ok[sl], self.prior[sl]
-            total += np.sum(prior[ok] * loss_rho(rm[ok] / sc.sig_m, loss))
+            total += self._kept_cost(rm, sc.mag_ok[sl], sc.sig_m, sl, loss)
             if rd is not None:
                 assert sc.dip_ok is not None and sc.sig_d is not None  # dip residuals come with their scales
-                ok = sc.dip_ok[sl]
-                total += np.sum(prior[ok] * loss_rho(rd[ok] / sc.sig_d, loss))
+                total += self._kept_cost(rd, sc.dip_ok[sl], sc.sig_d, sl, loss)
         return float(total + self._prior_cost(st))
+
+    def _kept_cost(self, r: np.ndarray, ok: np.ndarray, sig: float, sl: slice, loss: str) -> float:
+        """Σ prior ρ(r/σ) over the kept samples ``ok`` of the block ``sl`` (residuals ``r``)."""
+        rho = loss_rho(r[ok] / sig, loss)
+        return float(np.sum(rho if self.unit_prior else self.prior[sl][ok] * rho))
 
     def accumulate(self, st: _State, sc: Scales, loss: str = "linear", with_cost: bool = True) -> "Sums":
         """One pass over the samples at ``st``: the sums of :class:`Sums`, with the IRLS weights of ``loss``
