@@ -17,19 +17,24 @@ from ironcal.errors import CalibrationError
 from ironcal.fit.models import coefficient_names, shape_matrix
 
 
-def _cross_matrix(v: np.ndarray) -> np.ndarray:
-    """[v]× (3, 3): [v]× x = v × x."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 def rotvec_matrix(rotvec: np.ndarray) -> np.ndarray:
-    """The rotation matrix (3, 3) of a rotation vector (3,), radians (Rodrigues' formula)."""
-    v = np.asarray(rotvec, dtype=float)
-    angle = float(np.sqrt(v @ v))
-    k = _cross_matrix(v)
+    """The rotation matrix (3, 3) of a rotation vector (3,), radians (Rodrigues' formula
+    I + (sin θ/θ) K + ((1 − cos θ)/θ²) K², K = [v]×, K² = v vᵀ − θ² I), in Python floats."""
+    x, y, z = np.asarray(rotvec, dtype=float).tolist()
+    square = x * x + y * y + z * z
+    angle = math.sqrt(square)
     if angle < 1e-6:  # series: sin θ/θ and (1 − cos θ)/θ² to O(θ⁴), below rounding here
-        return np.eye(3) + (1.0 - angle**2 / 6.0) * k + (0.5 - angle**2 / 24.0) * (k @ k)
-    return np.eye(3) + (np.sin(angle) / angle) * k + ((1.0 - np.cos(angle)) / angle**2) * (k @ k)
+        a, b = 1.0 - square / 6.0, 0.5 - square / 24.0
+    else:
+        a, b = math.sin(angle) / angle, (1.0 - math.cos(angle)) / (angle * angle)
+    bx, by = b * x, b * y
+    return np.array(
+        [
+            [1.0 - b * (y * y + z * z), bx * y - a * z, bx * z + a * y],
+            [bx * y + a * z, 1.0 - b * (x * x + z * z), by * z - a * x],
+            [bx * z - a * y, by * z + a * x, 1.0 - b * (x * x + y * y)],
+        ]
+    )
 
 
 def matrix_rotvec(rotation: np.ndarray) -> np.ndarray:
@@ -84,13 +89,17 @@ class _Layout:
         return self.dim + self.k + 3 * self.rot + 3 * self.bias + self.incl
 
     def start(self, group: str) -> int:
+        """The first column of ``group`` ("c", "a", "rot", "bias", "incl")."""
+        return self._starts[group]
+
+    @functools.cached_property
+    def _starts(self) -> dict[str, int]:
         order = [("c", self.dim), ("a", self.k), ("rot", 3 * self.rot), ("bias", 3 * self.bias), ("incl", self.incl)]
-        i = 0
+        starts, i = {}, 0
         for name, size in order:
-            if name == group:
-                return i
+            starts[name] = i
             i += size
-        raise KeyError(group)
+        return starts
 
 
 @dataclass
@@ -107,7 +116,8 @@ class _State:
             i = lay.start("rot")
             rotation = rotvec_matrix(delta[i : i + 3]) @ rotation
         if lay.bias:
-            bias = bias + delta[lay.start("bias") : lay.start("bias") + 3]
+            i = lay.start("bias")
+            bias = bias + delta[i : i + 3]
         if lay.incl:
             sin_incl = sin_incl + delta[lay.start("incl")]
         return _State(

@@ -216,7 +216,7 @@ class Problem:
                     delta = None
                 if delta is not None and -grad @ delta <= 1e-12 * max(current, 1.0):
                     return st, iteration  # converged: the local model promises no further decrease
-                if delta is not None and np.all(np.isfinite(delta)):
+                if delta is not None and np.isfinite(delta).all():
                     trial = st.step(delta, self.lay)
                     try:
                         new = self.cost(trial, sc, loss)
