@@ -250,7 +250,7 @@ def dip_jacobian(pt: _Point, b, st: _State, lay: _Layout) -> np.ndarray:
     y, s, uh, down = pt.y, pt.s, pt.uh, pt.down
     q = (pt.rd - uh * pt.cos_ud) / pt.n
     j_dip = np.empty((lay.size, n_s))  # every row is written below: one per fitted parameter
-    j_dip[:d] = -(s.T @ q)
+    np.matmul(-s.T, q, out=j_dip[:d])
     _shape_columns(b, q, y, j_dip[d : d + lay.k])
     wh = st.rotation @ uh
     if lay.rot:
@@ -258,7 +258,11 @@ def dip_jacobian(pt: _Point, b, st: _State, lay: _Layout) -> np.ndarray:
         _cross(wh, down, j_dip[i : i + 3])
     if lay.bias:
         i = lay.start("bias")
-        j_dip[i : i + 3] = (wh - down * pt.r_dip - down * st.sin_incl) / pt.xn
+        rows = j_dip[i : i + 3]  # (ŵ − d (ŵ·d))/|f − b|, with ŵ·d = r_dip + sin I
+        np.multiply(down, pt.r_dip, out=rows)
+        np.subtract(wh, rows, out=rows)
+        rows -= down * st.sin_incl
+        rows /= pt.xn
     if lay.incl:
         j_dip[lay.start("incl")] = -1.0
     return j_dip
