@@ -360,9 +360,9 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
     best = ranked[0][1]
     tried = []
     simpler = ""
-    supports: dict[int, tuple[list, bool, tuple]] = {}  # by id of a fit that ranked keeps
+    supports: dict[int, tuple[list, bool, uncertainty.Sensitivity]] = {}  # by id of a fit that ranked keeps
 
-    def support(fit: MLFit) -> tuple[list, bool, tuple]:
+    def support(fit: MLFit) -> tuple[list, bool, uncertainty.Sensitivity]:
         if id(fit) not in supports:
             supports[id(fit)] = _support(fit, mag)
         return supports[id(fit)]
@@ -381,7 +381,7 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
             final.sigma_dip is not None and best.sigma_dip is not None and final.sigma_dip > FIT_RATIO * best.sigma_dip
         ):
             continue  # this model does not fit the data as well as the best by BIC
-        weak, ok, jacobian = support(final)
+        weak, ok, sensitivity = support(final)
         if ok:
             model_error = quality.model_error(final, _with_full(mag, ranked, weights, opts, gravity))
             result = _report(
@@ -396,7 +396,7 @@ def _fit_3d(mag, start, method, model, accel, sin_incl, opts, weights, context=_
                 gravity,
                 model_error,
                 context.accel_present,
-                jacobian,
+                sensitivity,
             )
             result.warnings[:0] = notes + [f"{x.message[0].upper()}{x.message[1:]}" for x in weak]
             if dip_deg is not None:
@@ -434,12 +434,12 @@ def _supported_simpler(mag, ranked, method, weights, sin_incl, gravity, opts, co
     for m, fit, _ in ranked:
         if m == "full":
             continue
-        _, ok, jacobian = _support(fit, mag)
+        _, ok, sensitivity = _support(fit, mag)
         if not ok:
             continue
         error = quality.model_error(fit, _with_full(mag, ranked, weights, opts, gravity))
         result = _report(
-            mag, fit, m, method, weights, sin_incl, ranked, [], gravity, error, context.accel_present, jacobian
+            mag, fit, m, method, weights, sin_incl, ranked, [], gravity, error, context.accel_present, sensitivity
         )
         u = result.uncertainty
         heading = u.get("heading_deg_rms")
@@ -487,16 +487,17 @@ def _estimated_inclination_note(gravity: Gravity, fit: MLFit) -> list[str]:
     ]
 
 
-def _support(fit: MLFit, mag: np.ndarray) -> tuple[list, bool, tuple[np.ndarray, np.ndarray]]:
+def _support(fit: MLFit, mag: np.ndarray) -> tuple[list, bool, uncertainty.Sensitivity]:
     """The barely constrained combinations of ``fit`` and whether the data support it at all: every
     combination within UNSUPPORTED_RELATIVE and a field direction within DIRECTION_MAX_DEG; and the
-    calibrated vectors with their Jacobian, common rotation removed, of the regular subset of its
-    inliers that the predicted errors are averaged over (for :func:`ironcal.fit.quality.predicted_errors`)."""
+    sensitivity of the fit over its inliers, which the predicted errors are averaged over (for
+    :func:`ironcal.fit.quality.predicted_errors`)."""
     used = quality.rows(mag, fit.inliers)
     weak = observability.weaknesses(fit, lambda: fit.apply(used), quality.data_scale(used))
-    w, g = calibrated_jacobian(fit, used[uncertainty.subset(len(used))])
-    g = uncertainty.remove_rotation(w, g)
-    direction = uncertainty.direction_rms_deg(w, g, fit.covariance, rotation_free=False)
+    sensitivity = uncertainty.Sensitivity.of(
+        *calibrated_jacobian(fit, used[uncertainty.subset(len(used))]), fit.covariance
+    )
+    direction = sensitivity.direction_deg
     if direction > DIRECTION_MAX_DEG and not weak:
         weak = [
             observability.Weakness(
@@ -508,7 +509,7 @@ def _support(fit: MLFit, mag: np.ndarray) -> tuple[list, bool, tuple[np.ndarray,
             )
         ]
     ok = direction <= DIRECTION_MAX_DEG and not any(x.relative_std > UNSUPPORTED_RELATIVE for x in weak)
-    return weak, ok, (w, g)
+    return weak, ok, sensitivity
 
 
 def _report(
@@ -523,9 +524,9 @@ def _report(
     gravity,
     model_error: float = 0.0,
     accel_present: bool = False,
-    jacobian: tuple[np.ndarray, np.ndarray] | None = None,
+    sensitivity: uncertainty.Sensitivity | None = None,
 ) -> quality.FitResult:
-    """The result of ``fit``; ``jacobian`` as :func:`_support` gives it, when it has."""
+    """The result of ``fit``; ``sensitivity`` as :func:`_support` gives it, when it has."""
     inl = fit.inliers
     down = None
     result = quality.FitResult(
@@ -554,7 +555,7 @@ def _report(
         down = -x / vectors.row_norms(x)[:, None]
     used = quality.rows(mag, inl)
     result.uncertainty = quality.predicted_errors(
-        fit, used, sin_incl, down, model_error, accel_present=accel_present, rotation_free=jacobian
+        fit, used, sin_incl, down, model_error, accel_present=accel_present, sensitivity=sensitivity
     )
     for m, weak in tried:
         result.warnings.append(f"the {m} model was not used: {weak[0].message}")

@@ -101,19 +101,22 @@ def predicted_errors(
     model_error: float = 0.0,
     systematic: str = "the simpler model chosen",
     accel_present: bool = False,
-    rotation_free: tuple[np.ndarray, np.ndarray] | None = None,
+    sensitivity: uncertainty.Sensitivity | None = None,
 ) -> dict:
     """The ``"uncertainty"`` of the file: predicted RMS heading (deg), direction (deg) and relative
     field errors over the samples ``mag`` (N, D), from ``fit``'s covariance, plus a systematic
     relative error ``model_error`` per component of the direction (its origin: ``systematic``).
-    ``rotation_free``: in 3-D, (w, G') for the samples ``mag[uncertainty.subset(len(mag))]`` — their calibrated
-    vectors and :func:`ironcal.fit.uncertainty.remove_rotation` of their Jacobian — when the caller has them."""
+    ``sensitivity``: in 3-D, the :class:`ironcal.fit.uncertainty.Sensitivity` of ``fit`` over ``mag``, when the
+    caller has it."""
     sub = uncertainty.subset(len(mag))
-    w, g = calibrated_jacobian(fit, mag[sub])
     gravity_down = None if gravity_down is None else gravity_down[sub]
-    g_free = None
-    if w.shape[1] == 3:  # the common rotation removed once, for the direction and the heading
-        g_free = uncertainty.remove_rotation(w, g) if rotation_free is None else rotation_free[1]
+    if sensitivity is None:
+        w, g = calibrated_jacobian(fit, mag[sub])
+        if w.shape[1] == 3:  # the common rotation removed once, for the direction and the heading
+            sensitivity = uncertainty.Sensitivity.of(w, g, fit.covariance)
+    else:
+        w, g = sensitivity.w, sensitivity.g
+    g_free = None if sensitivity is None else sensitivity.g_free
     out = {
         "basis": "parameter covariance from the Fisher information; a common rotation (unobservable by a "
         "magnetometer) removed" + (f"; plus the systematic error of {systematic}" if model_error > 0 else ""),
@@ -127,12 +130,8 @@ def predicted_errors(
         )
         out["heading_condition"] = "device level, as recorded"
         return out
-    out["direction_deg_rms"] = float(
-        np.hypot(
-            uncertainty.direction_rms_deg(w, g_free, fit.covariance, rotation_free=False),
-            np.degrees(np.sqrt(2) * model_error),
-        )
-    )
+    assert sensitivity is not None  # 3-D
+    out["direction_deg_rms"] = float(np.hypot(sensitivity.direction_deg, np.degrees(np.sqrt(2) * model_error)))
     s_i = fit.sin_incl if sin_incl is None else sin_incl
     # the model error's heading bias; with no inclination known (and none fitted) it is not counted
     bias_deg = 0.0 if s_i is None else float(np.degrees(model_error / np.sqrt(max(1 - s_i**2, 1e-6))))

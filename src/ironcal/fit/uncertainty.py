@@ -14,6 +14,8 @@ removing the rotation is subtracting the mean angle error.
 Field error: the radial part ŵᵢ·δwᵢ times the field magnitude. Both are RMS over the samples given.
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 
 #: Largest number of samples the figures are averaged over (a regular subset beyond it).
@@ -24,6 +26,25 @@ def subset(n: int) -> slice:
     """The regular subset of n samples the figures are averaged over (at most about MAX_SAMPLES); taking
     it before :func:`ironcal.fit.ml.calibrated_jacobian` gives the same figures for less work."""
     return slice(None, None, max(1, n // MAX_SAMPLES))
+
+
+@dataclass(frozen=True, eq=False)
+class Sensitivity:
+    """What the predicted errors of a 3-D fit are averaged over: the calibrated vectors ``w`` (N, 3) of the
+    regular :func:`subset` of its samples, their Jacobian ``g`` (N, 3, p), the same with the best common
+    rotation removed, ``g_free`` (:func:`remove_rotation`), and the field direction's predicted error
+    ``direction_deg`` (RMS, degrees, :func:`direction_rms_deg` of ``g_free``) from the fit's covariance."""
+
+    w: np.ndarray
+    g: np.ndarray
+    g_free: np.ndarray
+    direction_deg: float
+
+    @classmethod
+    def of(cls, w: np.ndarray, g: np.ndarray, cov: np.ndarray) -> "Sensitivity":
+        """From calibrated vectors (N, 3) and their Jacobian (N, 3, p), with covariance ``cov`` (p, p)."""
+        g_free = remove_rotation(w, g)
+        return cls(w, g, g_free, direction_rms_deg(w, g_free, cov, rotation_free=False))
 
 
 def remove_rotation(w: np.ndarray, g: np.ndarray) -> np.ndarray:
