@@ -313,8 +313,11 @@ class Sums:
     cost: float = 0.0
 
     def _scaled(self, table: dict, sc: Scales, power: int):
-        sig = {"mag": sc.sig_m} | ({"dip": sc.sig_d} if sc.sig_d is not None else {})  # "dip" sums need σ_dip
-        return sum(value / sig[kind] ** power for kind, value in table.items())
+        total = table["mag"] / sc.sig_m**power
+        if "dip" in table:
+            assert sc.sig_d is not None  # "dip" sums need σ_dip
+            total = total + table["dip"] / sc.sig_d**power
+        return total
 
     def information(self, sc: Scales, prior_h: np.ndarray, sandwich: bool = False) -> np.ndarray:
         """Σ over kinds of Σ w JJᵀ / σ² (``sandwich``: the w·prior sums) plus the priors' information (p, p)."""
