@@ -22,6 +22,8 @@ def rotvec_matrix(rotvec: np.ndarray) -> np.ndarray:
     I + (sin θ/θ) K + ((1 − cos θ)/θ²) K², K = [v]×, K² = v vᵀ − θ² I), in Python floats."""
     x, y, z = np.asarray(rotvec, dtype=float).tolist()
     square = x * x + y * y + z * z
+    if not math.isfinite(square):  # (as numpy's sine of infinity: no rotation at all)
+        return np.full((3, 3), np.nan)
     angle = math.sqrt(square)
     if angle < 1e-6:  # series: sin θ/θ and (1 − cos θ)/θ² to O(θ⁴), below rounding here
         a, b = 1.0 - square / 6.0, 0.5 - square / 24.0
@@ -45,6 +47,8 @@ def matrix_rotvec(rotation: np.ndarray) -> np.ndarray:
     """
     r = np.asarray(rotation, dtype=float).tolist()
     trace = r[0][0] + r[1][1] + r[2][2]
+    if not math.isfinite(trace):
+        return np.full(3, np.nan)
     candidates = [trace, r[0][0], r[1][1], r[2][2]]
     i = candidates.index(max(candidates))
     if i == 0:
@@ -157,15 +161,16 @@ class _Point:
     r_dip: np.ndarray | None = None
 
 
-def det_small(s: np.ndarray) -> float:
-    """det S of a (D, D) matrix, D ≤ 3 written out (numpy's LU costs more than the sum on 3×3)."""
+def det_small(s: np.ndarray) -> np.float64:
+    """det S of a (D, D) matrix, D ≤ 3 written out (numpy's LU costs more than the sum on 3×3); a numpy
+    number, so that dividing by a zero determinant gives infinity as numpy's did, not ZeroDivisionError."""
     if s.shape == (3, 3):
         (a, b, c), (d, e, f), (g, h, i) = s.tolist()
-        return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+        return np.float64(a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g))
     if s.shape == (2, 2):
         (a, b), (c, d) = s.tolist()
-        return a * d - b * c
-    return float(np.linalg.det(s))
+        return np.float64(a * d - b * c)
+    return np.float64(np.linalg.det(s))
 
 
 def _radius_trace(s: np.ndarray, b: np.ndarray) -> np.ndarray:
