@@ -179,3 +179,55 @@ def test_an_inclination_estimated_from_limited_tilts_is_a_warning_and_a_given_on
     assert not any("inclination was estimated" in w for w in given.warnings)
     full_turn, _ = _sim(1000, Motion("sphere"), n=1000)
     assert not any("inclination" in w for w in fit_auto(full_turn.mag, accel=full_turn.accel).warnings)
+
+
+@pytest.mark.parametrize("with_gravity", [False, True])
+def test_accumulated_normal_equations_are_those_of_the_jacobian(with_gravity):
+    """The passes over the samples (field factors for the magnitude, the point of a state kept between its
+    cost and its normal equations) sum exactly what the explicit Jacobians give."""
+    from ironcal.fit.ml import _setup
+    from ironcal.fit.ml_solve import Scales
+    from ironcal.fit.robust import loss_weights
+
+    rec, _ = _sim(7, n=400)
+    start = fit_li_griffiths(rec.mag)
+    gravity = Gravity(force=rec.accel, usable=np.ones(len(rec.mag), dtype=bool)) if with_gravity else None
+    problem, state = _setup(rec.mag, "full", start.centre, start.shape, gravity, None, None, "field")
+    ok = np.ones(problem.n, dtype=bool)
+    ok[::7] = False
+    sc = Scales(0.3, 0.01 if with_gravity else None, ok, ok.copy() if with_gravity else None)
+    cost = problem.cost(state, sc, "huber")  # evaluates the state: the pass below reuses its point
+    sums = problem.accumulate(state, sc, "huber")
+    rm, jm, rd, jd = residuals(problem.mag_t, problem.b, state, problem.force_t, problem.lay)
+    z = rm / sc.sig_m
+    w = ok * loss_weights(z, "huber")
+    h = (jm * w) @ jm.T / sc.sig_m**2
+    grad = jm @ (w * rm) / sc.sig_m**2
+    if with_gravity:
+        zd = rd / sc.sig_d
+        wd = ok * loss_weights(zd, "huber")
+        h += (jd * wd) @ jd.T / sc.sig_d**2
+        grad += jd @ (wd * rd) / sc.sig_d**2
+    scale = np.abs(h).max()
+    assert np.allclose(sums.information(sc, np.zeros(problem.lay.size)), h, rtol=1e-10, atol=1e-12 * scale)
+    assert np.allclose(sums.gradient(sc), grad, rtol=1e-10, atol=1e-12 * np.abs(grad).max())
+    assert sums.cost == pytest.approx(cost, rel=1e-12)
+    assert np.array_equal(sums.rm, rm)
+
+
+def test_small_matrix_helpers_agree_with_numpy():
+    from ironcal.fit.ml_residuals import _inverse_small, det_small, matrix_rotvec, rotvec_matrix
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        a = rng.normal(size=(3, 3))
+        assert det_small(a) == pytest.approx(np.linalg.det(a), rel=1e-12, abs=1e-14)
+        assert det_small(a[:2, :2]) == pytest.approx(np.linalg.det(a[:2, :2]), rel=1e-12, abs=1e-14)
+        s = a @ a.T + np.eye(3)
+        assert np.allclose(_inverse_small(s), np.linalg.inv(s), rtol=1e-12, atol=1e-14)
+        v = rng.normal(size=3) * rng.choice([1e-8, 0.1, 1.0])
+        r = rotvec_matrix(v)
+        assert np.allclose(r @ r.T, np.eye(3), atol=1e-14)
+        assert np.allclose(matrix_rotvec(r), v, rtol=1e-10, atol=1e-15)
+    with pytest.raises(np.linalg.LinAlgError):
+        _inverse_small(np.zeros((3, 3)))

@@ -232,3 +232,11 @@ def test_real_mpu9250_alignment_lowers_the_dip_spread_held_out():
     before = frames.dip_angles_deg(mag[odd], accel[odd]).std()
     after = frames.dip_angles_deg(mag[odd] @ rotation.T, accel[odd]).std()
     assert after < before - 0.3, (before, after)  # 5.25 -> 4.71 deg (docs/benchmarks.md)
+
+
+def test_candidate_dips_are_the_dips_of_each_map():
+    rng = np.random.default_rng(8)
+    mag, accel = rng.normal(size=(300, 3)) * 40, rng.normal(size=(300, 3))
+    maps = frames.signed_permutations()[:24]
+    expected = np.array([frames.dip_angles_deg(mag @ p.T, accel) for p in maps])
+    assert np.allclose(frames._candidate_dips_deg(mag, accel, maps), expected, rtol=0, atol=1e-9)
