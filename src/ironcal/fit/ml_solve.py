@@ -17,7 +17,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ironcal.errors import CalibrationError
-from ironcal.fit.ml_residuals import _Layout, _State, field_factors, field_map, matrix_rotvec, residuals
+from ironcal.fit.ml_residuals import (
+    _Layout,
+    _Point,
+    _State,
+    dip_jacobian,
+    evaluate,
+    field_factors,
+    field_map,
+    jacobians,
+    magnitude_jacobian,
+    matrix_rotvec,
+)
 from ironcal.fit.robust import OUTLIER_Z, loss_rho, loss_weights, mad_scale
 
 MAX_ITER = 40
@@ -54,10 +65,37 @@ class Problem:
     prior_h: np.ndarray  # (p,) prior information of each parameter (rotation, accelerometer bias)
     rot0: np.ndarray  # (3, 3) the prior's centre for the rotation
     floor: float  # smallest σ_mag, input units (noise-free data)
+    #: The last state evaluated and its point, when the samples fit in one block (see :meth:`points`).
+    _last: tuple[tuple, _Point] | None = field(default=None, init=False, repr=False)
+    _last_prior: tuple[tuple, np.ndarray] | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        #: Every sample weighs 1 (no prior weights): Σ w·prior JJᵀ is then Σ w JJᵀ.
+        self.unit_prior = bool(np.all(self.prior == 1.0))
 
     @property
     def n(self) -> int:
         return self.mag_t.shape[1]
+
+    def points(self, st: _State):
+        """(slice, point of :func:`ironcal.fit.ml_residuals.evaluate`) for each chunk of samples at ``st``.
+
+        With one chunk the point of the last state evaluated is kept: the iterations evaluate each state
+        several times (its cost when tried, then its normal equations, its residuals for the flags), and
+        only its Jacobians are new."""
+        single = self.n <= CHUNK
+        if single:
+            key = _state_key(st)
+            if self._last is not None and self._last[0] == key:
+                yield slice(0, self.n), self._last[1]
+                return
+        for i in range(0, self.n, CHUNK):
+            sl = slice(i, min(i + CHUNK, self.n))
+            force = None if self.force_t is None else self.force_t[:, sl]
+            point = evaluate(self.mag_t[:, sl], self.b, st, force, self.lay)
+            if single:
+                self._last = (key, point)
+            yield sl, point
 
     def take(self, index: slice) -> "Problem":
         """The same problem on the samples ``index`` selects (contiguous copies)."""
@@ -75,10 +113,9 @@ class Problem:
 
     def blocks(self, st: _State, jacobian: bool = True):
         """(slice, r_mag, J_mag, r_dip, J_dip) for each chunk of samples (see ``residuals``)."""
-        for i in range(0, self.n, CHUNK):
-            sl = slice(i, min(i + CHUNK, self.n))
-            force = None if self.force_t is None else self.force_t[:, sl]
-            yield (sl, *residuals(self.mag_t[:, sl], self.b, st, force, self.lay, jacobian=jacobian))
+        for sl, pt in self.points(st):
+            j_mag, j_dip = jacobians(pt, self.b, st, self.lay) if jacobian else (None, None)
+            yield sl, pt.r_mag, j_mag, pt.r_dip, j_dip
 
     def residuals(self, st: _State) -> tuple[np.ndarray, np.ndarray | None]:
         """Magnitude residuals (N,) input units and dip residuals (N,) or None, without Jacobians."""
@@ -91,7 +128,14 @@ class Problem:
         return rm, rd
 
     def prior_offset(self, st: _State) -> np.ndarray:
-        """Parameter offsets from the priors' centres (zero where there is no prior)."""
+        """Parameter offsets from the priors' centres (zero where there is no prior); kept for the last
+        state (its cost, then its normal equations)."""
+        key = _state_key(st)
+        if self._last_prior is None or self._last_prior[0] != key:
+            self._last_prior = (key, self._prior_offset(st))
+        return self._last_prior[1]
+
+    def _prior_offset(self, st: _State) -> np.ndarray:
         off = np.zeros(self.lay.size)
         if self.lay.rot:
             i = self.lay.start("rot")
@@ -108,78 +152,61 @@ class Problem:
         """Σ weight · ρ(r/σ) over the kept samples, plus the priors."""
         total = 0.0
         for sl, rm, _, rd, _ in self.blocks(st, jacobian=False):
-            ok, prior = sc.mag_ok[sl], self.prior[sl]
-            total += np.sum(prior[ok] * loss_rho(rm[ok] / sc.sig_m, loss))
+            total += self._kept_cost(rm, sc.mag_ok[sl], sc.sig_m, sl, loss)
             if rd is not None:
                 assert sc.dip_ok is not None and sc.sig_d is not None  # dip residuals come with their scales
-                ok = sc.dip_ok[sl]
-                total += np.sum(prior[ok] * loss_rho(rd[ok] / sc.sig_d, loss))
+                total += self._kept_cost(rd, sc.dip_ok[sl], sc.sig_d, sl, loss)
         return float(total + self._prior_cost(st))
 
-    def accumulate(self, st: _State, sc: Scales, loss: str = "linear") -> "Sums":
-        """One pass over the samples at ``st``: the sums of :class:`Sums`, with the IRLS weights of ``loss``."""
-        p = self.lay.size
+    def _kept_cost(self, r: np.ndarray, ok: np.ndarray, sig: float, sl: slice, loss: str) -> float:
+        """Σ prior ρ(r/σ) over the kept samples ``ok`` of the block ``sl`` (residuals ``r``)."""
+        rho = loss_rho(r[ok] / sig, loss)
+        return float(np.sum(rho if self.unit_prior else self.prior[sl][ok] * rho))
+
+    def accumulate(self, st: _State, sc: Scales, loss: str = "linear", with_cost: bool = True) -> "Sums":
+        """One pass over the samples at ``st``: the sums of :class:`Sums`, with the IRLS weights of ``loss``
+        (the cost only ``with_cost``, else nan).
+
+        Field-space magnitude residuals (``lay.field``) are summed as Σ w F Fᵀ and Σ F w r over the factors
+        of :func:`ironcal.fit.ml_residuals.field_factors`, mapped to JᵀWJ and JᵀWr once at the end; the
+        others (and the dip residuals) through their Jacobians, the magnitude's over its non-zero rows
+        (centre and shape)."""
+        lay, p = self.lay, self.lay.size
         out = Sums(np.empty(self.n), None if self.force_t is None else np.empty(self.n))
-        uniform_prior = bool(np.all(self.prior == self.prior[0]))
-        if self.force_t is None and self.lay.field:
-            return self._accumulate_factored(st, sc, loss, out, uniform_prior and self.prior[0] == 1.0)
-        q = self.lay.dim + self.lay.k  # the magnitude residual depends on the centre and shape alone
-        for sl, rm, jm, rd, jd in self.blocks(st):
-            prior = self.prior[sl]
-            out.rm[sl] = rm
-            parts = [("mag", rm, jm[:q], sc.mag_ok[sl], sc.sig_m)]
-            if rd is not None:
-                assert out.rd is not None and sc.dip_ok is not None and sc.sig_d is not None
-                out.rd[sl] = rd
-                parts.append(("dip", rd, jd, sc.dip_ok[sl], sc.sig_d))
-            for kind, r, j, ok, sig in parts:
-                z = r / sig
-                kept = prior * ok
-                w = kept * loss_weights(z, loss)
-                if kind not in out.gram:
-                    out.gram[kind], out.gram2[kind], out.jr[kind] = np.zeros((p, p)), np.zeros((p, p)), np.zeros(p)
-                m = len(j)  # the rows of J that are not zero
-                gram = _weighted_gram(j, w)
-                out.gram[kind][:m, :m] += gram
-                out.gram2[kind][:m, :m] += gram if uniform_prior and prior[0] == 1.0 else _weighted_gram(j, w * prior)
-                out.jr[kind][:m] += j @ (w * r)
-                out.cost += float(np.sum(kept * loss_rho(z, loss)))
-        out.cost += self._prior_cost(st)
+        m = lay.dim + len(self.b) + 1 if lay.field else lay.dim + lay.k  # rows of the magnitude's sums
+        mag = _Accumulator(m)
+        dip = _Accumulator(p) if self.force_t is not None else None
+        for sl, pt in self.points(st):
+            out.rm[sl] = pt.r_mag
+            prior = None if self.unit_prior else self.prior[sl]
+            j = field_factors(pt, self.b) if lay.field else magnitude_jacobian(pt, self.b, lay)[:m]
+            mag.add(j, pt.r_mag, sc.mag_ok[sl], sc.sig_m, prior, loss, with_cost)
+            if dip is not None:
+                assert out.rd is not None and pt.r_dip is not None and sc.dip_ok is not None and sc.sig_d is not None
+                out.rd[sl] = pt.r_dip
+                dip.add(dip_jacobian(pt, self.b, st, lay), pt.r_dip, sc.dip_ok[sl], sc.sig_d, prior, loss, with_cost)
+        if lay.field:
+            a = field_map(pt, self.b, lay)
+            out.gram["mag"], out.gram2["mag"], out.jr["mag"] = a @ mag.gram @ a.T, a @ mag.gram2 @ a.T, a @ mag.jr
+        else:
+            out.gram["mag"], out.gram2["mag"], out.jr["mag"] = np.zeros((p, p)), np.zeros((p, p)), np.zeros(p)
+            out.gram["mag"][:m, :m], out.gram2["mag"][:m, :m], out.jr["mag"][:m] = mag.gram, mag.gram2, mag.jr
+        if dip is not None:
+            out.gram["dip"], out.gram2["dip"], out.jr["dip"] = dip.gram, dip.gram2, dip.jr
+        cost = mag.cost + (0.0 if dip is None else dip.cost)
+        out.cost = cost + self._prior_cost(st) if with_cost else np.nan
         return out
 
-    def _accumulate_factored(self, st: _State, sc: Scales, loss: str, out: "Sums", unit_prior: bool) -> "Sums":
-        """:meth:`accumulate` for field-space magnitude residuals alone: Σ w F Fᵀ and Σ F w r over the blocks of
-        :func:`ironcal.fit.ml_residuals.field_factors`, mapped to JᵀWJ and JᵀWr once at the end."""
-        q = self.lay.dim + len(self.b) + 1
-        gram, gram2, fr = np.zeros((q, q)), np.zeros((q, q)), np.zeros(q)
-        for i in range(0, self.n, CHUNK):
-            sl = slice(i, min(i + CHUNK, self.n))
-            r, f = field_factors(self.mag_t[:, sl], self.b, st, self.lay)
-            out.rm[sl] = r
-            prior = self.prior[sl]
-            z = r / sc.sig_m
-            kept = prior * sc.mag_ok[sl]
-            w = kept * loss_weights(z, loss)
-            block = _weighted_gram(f, w)
-            gram += block
-            gram2 += block if unit_prior else _weighted_gram(f, w * prior)
-            fr += f @ (w * r)
-            out.cost += float(np.sum(kept * loss_rho(z, loss)))
-        a = field_map(self.b, st, self.lay)
-        out.gram["mag"], out.gram2["mag"], out.jr["mag"] = a @ gram @ a.T, a @ gram2 @ a.T, a @ fr
-        out.cost += self._prior_cost(st)
-        return out
-
-    def normal_equations(self, st: _State, sc: Scales, loss: str) -> tuple[np.ndarray, np.ndarray, float]:
-        """The IRLS Gauss–Newton matrix (p, p), gradient (p,) and cost at ``st``, accumulated chunk by chunk."""
-        sums = self.accumulate(st, sc, loss)
-        return sums.information(sc, self.prior_h), sums.gradient(sc) + self.prior_h * self.prior_offset(st), sums.cost
+    def normal_equations(self, st: _State, sc: Scales, loss: str) -> tuple[np.ndarray, np.ndarray]:
+        """The IRLS Gauss–Newton matrix (p, p) and gradient (p,) at ``st``, accumulated chunk by chunk."""
+        sums = self.accumulate(st, sc, loss, with_cost=False)
+        return sums.information(sc, self.prior_h), sums.gradient(sc) + self.prior_h * self.prior_offset(st)
 
     def solve(self, st: _State, sc: Scales, loss: str) -> tuple[_State, int]:
         """Levenberg–Marquardt from ``st`` with scales and kept samples fixed; returns the state and iterations."""
         lam, current = 1e-4, self.cost(st, sc, loss)
         for iteration in range(1, MAX_ITER + 1):
-            h, grad, _ = self.normal_equations(st, sc, loss)
+            h, grad = self.normal_equations(st, sc, loss)
             diag = np.diag(h).copy()
             diag[diag <= 0] = 1.0
             while True:
@@ -189,7 +216,7 @@ class Problem:
                     delta = None
                 if delta is not None and -grad @ delta <= 1e-12 * max(current, 1.0):
                     return st, iteration  # converged: the local model promises no further decrease
-                if delta is not None and np.all(np.isfinite(delta)):
+                if delta is not None and np.isfinite(delta).all():
                     trial = st.step(delta, self.lay)
                     try:
                         new = self.cost(trial, sc, loss)
@@ -265,12 +292,18 @@ class Problem:
         return Scales(max(float(np.sqrt(np.mean(rm[mag_ok] ** 2))), self.floor), sig_d, mag_ok, dip_ok), changed
 
 
+def _state_key(st: _State) -> tuple:
+    """What a state's residuals depend on, as a hashable value (a state may be changed in place)."""
+    return (st.centre.tobytes(), st.coeffs.tobytes(), st.rotation.tobytes(), st.bias.tobytes(), st.sin_incl)
+
+
 @dataclass
 class Sums:
     """What one pass over the samples accumulates, per kind of residual ("mag", "dip"), over the kept
     samples with weights w (prior weight × IRLS weight), unscaled by the residual scales: ``gram`` Σ w JJᵀ
     and ``gram2`` Σ w·prior JJᵀ (p, p) (the sandwich's middle), ``jr`` Σ w J r (p,); ``cost`` Σ prior ρ(r/σ)
-    plus the priors; ``rm``, ``rd`` the residuals (N,) of every sample."""
+    plus the priors (nan when :meth:`Problem.accumulate` was not asked for it); ``rm``, ``rd`` the residuals
+    (N,) of every sample."""
 
     rm: np.ndarray
     rd: np.ndarray | None
@@ -280,8 +313,11 @@ class Sums:
     cost: float = 0.0
 
     def _scaled(self, table: dict, sc: Scales, power: int):
-        sig = {"mag": sc.sig_m} | ({"dip": sc.sig_d} if sc.sig_d is not None else {})  # "dip" sums need σ_dip
-        return sum(value / sig[kind] ** power for kind, value in table.items())
+        total = table["mag"] / sc.sig_m**power
+        if "dip" in table:
+            assert sc.sig_d is not None  # "dip" sums need σ_dip
+            total = total + table["dip"] / sc.sig_d**power
+        return total
 
     def information(self, sc: Scales, prior_h: np.ndarray, sandwich: bool = False) -> np.ndarray:
         """Σ over kinds of Σ w JJᵀ / σ² (``sandwich``: the w·prior sums) plus the priors' information (p, p)."""
@@ -290,6 +326,33 @@ class Sums:
     def gradient(self, sc: Scales) -> np.ndarray:
         """Σ over kinds of Σ w J r / σ² (p,), without the priors."""
         return self._scaled(self.jr, sc, 2)
+
+
+class _Accumulator:
+    """The sums of one kind of residual over the blocks: Σ w JJᵀ, Σ w·prior JJᵀ (m, m), Σ w J r (m,) and
+    Σ prior ρ(r/σ), for rows J (m, N) (a Jacobian's or factors')."""
+
+    def __init__(self, m: int):
+        self.gram, self.gram2, self.jr, self.cost = np.zeros((m, m)), np.zeros((m, m)), np.zeros(m), 0.0
+
+    def add(self, j, r, ok, sig: float, prior: np.ndarray | None, loss: str, with_cost: bool) -> None:
+        """One block: rows ``j`` (m, N), residuals ``r`` (N,), kept samples ``ok`` (N,) bool, scale ``sig``,
+        prior weights (N,) or None when every sample weighs 1."""
+        z = r / sig
+        kept = ok * 1.0 if prior is None else prior * ok
+        w = _irls_weights(kept, z, loss)
+        gram = _weighted_gram(j, w)
+        self.gram += gram
+        self.gram2 += gram if prior is None else _weighted_gram(j, w * prior)
+        self.jr += j @ (w * r)
+        if with_cost:
+            self.cost += float(np.sum(kept * loss_rho(z, loss)))
+
+
+def _irls_weights(kept: np.ndarray, z: np.ndarray, loss: str) -> np.ndarray:
+    """The weights (N,) of the kept samples (``kept`` their prior weights, 0 where left out) for
+    normalised residuals ``z`` (N,): ``kept`` itself for least squares (its IRLS weights are 1)."""
+    return kept if loss == "linear" else kept * loss_weights(z, loss)
 
 
 def _weighted_gram(j: np.ndarray, w: np.ndarray) -> np.ndarray:
