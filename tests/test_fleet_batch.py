@@ -344,3 +344,28 @@ def test_each_calibration_is_fsynced_by_its_task_and_their_folder_once_by_the_ba
     assert synced == [] and cal_path(out, jobs[0].device_id).is_file()
     run_batch(jobs, out, client=cluster, page=False)  # the tasks run on the workers; the folder synced here
     assert synced == [str(out / "cal"), str(out), str(out)]  # cal/ once, then results.parquet's and .csv's
+
+
+def test_batch_compare_on_a_full_disk_is_exit_2_and_leaves_no_temporary(fleet, cluster, run_cli, tmp_path):
+    from small_disk import small_disk
+
+    folder, _ = fleet
+    a, b = tmp_path / "a", tmp_path / "b"
+    for out in (a, b):
+        run_batch(
+            plan([str(folder / "unit000[1-3].csv")], options=FitOptions()),
+            prepare_output(out, force=False, resume=False),
+            client=cluster,
+            page=False,
+        )
+    with pytest.MonkeyPatch.context() as mp:
+        disks = small_disk(tmp_path, mp)
+        disk = next(disks)
+        try:
+            disk.fill(0)
+            r = run_cli("batch", "compare", a, b, "-o", disk.path / "drift")
+            assert r.code == 2 and "the disk is full" in r.err and "Traceback" not in r.err, r.err
+            left = [p.name for p in (disk.path / "drift").iterdir()] if (disk.path / "drift").is_dir() else []
+            assert not any(name.startswith(".") for name in left), left  # no temporary
+        finally:
+            disks.close()

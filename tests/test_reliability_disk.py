@@ -213,3 +213,9 @@ def test_a_recording_s_name_is_synced_to_its_folder_when_it_appears(tmp_path, mo
     sink.write(reading(0), "uT", [])  # the first sample publishes the file
     assert (tmp_path / "s.csv").exists() and synced == [str(tmp_path)]
     sink.close()
+
+
+def test_the_demo_on_a_full_disk_is_exit_2_and_leaves_no_temporary(disk, run_cli):
+    disk.fill(0)
+    refused(run_cli("demo", "--output-dir", disk.path / "demo"), "sim.csv: the disk is full", "nothing was written")
+    assert disk.leftovers() == ["demo"] and list((disk.path / "demo").iterdir()) == []  # the folder it was given
