@@ -6,6 +6,7 @@ defects and the bad files are flagged and nothing else; ``--resume`` redoes noth
 killed mid-batch leaves a complete batch; manifests override options per row. Nothing here asserts a time.
 """
 
+import contextlib
 import csv
 import json
 import os
@@ -145,22 +146,22 @@ def test_a_batch_of_a_simulated_fleet(fleet, cluster, run_cli, tmp_path):
     assert refused.code == 2 and "the output folder is not empty" in refused.err and "--resume" in refused.err
 
 
-def test_a_worker_killed_mid_batch_and_the_batch_completes(fleet, cluster, run_cli, tmp_path):
-    folder, truth = fleet
-    pattern = str(folder / "unit00[1-3]?.csv")  # 30 units
-    out = tmp_path / "killed"
+@contextlib.contextmanager
+def a_busy_worker_killed(client, out):
+    """While the block runs, SIGKILL one worker busy with a task once 3 calibrations are in ``out``; yields what
+    was killed (worker, calibrations done then, its tasks)."""
     killed: dict = {}
     stop = threading.Event()
-    cluster.wait_for_workers(2, timeout=60)
-    pids = cluster.run(os.getpid)
+    client.wait_for_workers(2, timeout=60)
+    pids = client.run(os.getpid)
 
     def kill_a_busy_worker():
         deadline = time.monotonic() + 120
         while not stop.is_set() and time.monotonic() < deadline:
             done = len(list((out / "cal").glob("*.json"))) if (out / "cal").is_dir() else 0
-            busy = [w for w, keys in cluster.processing().items() if keys and w in pids]
+            busy = [w for w, keys in client.processing().items() if keys and w in pids]
             if done >= 3 and busy:
-                killed.update(worker=busy[0], done=done, tasks=cluster.processing()[busy[0]])
+                killed.update(worker=busy[0], pid=pids[busy[0]], done=done, tasks=client.processing()[busy[0]])
                 os.kill(pids[busy[0]], signal.SIGKILL)
                 return
             time.sleep(0.01)
@@ -168,13 +169,21 @@ def test_a_worker_killed_mid_batch_and_the_batch_completes(fleet, cluster, run_c
     killer = threading.Thread(target=kill_a_busy_worker)
     killer.start()
     try:
-        result = run_cli("batch", pattern, "-o", out, "--scheduler", cluster.scheduler.address, "--no-display")
+        yield killed
     finally:
         stop.set()
         killer.join()
+
+
+def test_a_worker_killed_mid_batch_and_the_batch_completes(fleet, cluster, run_cli, tmp_path):
+    folder, truth = fleet
+    pattern = str(folder / "unit00[1-3]?.csv")  # 30 units
+    out = tmp_path / "killed"
+    with a_busy_worker_killed(cluster, out) as killed:
+        result = run_cli("batch", pattern, "-o", out, "--scheduler", cluster.scheduler.address, "--no-display")
     assert killed, "no worker was killed"
     cluster.wait_for_workers(2, timeout=60)  # the nanny started a new worker in its place
-    assert pids[killed["worker"]] not in cluster.run(os.getpid).values()
+    assert killed["pid"] not in cluster.run(os.getpid).values()
     expected = worker_environment()  # the new worker starts with the allocator settings too
     assert all(e == expected for e in cluster.run(lambda: {k: os.environ.get(k) for k in expected}).values())
     assert result.code == 0, result.err
@@ -369,3 +378,34 @@ def test_batch_compare_on_a_full_disk_is_exit_2_and_leaves_no_temporary(fleet, c
             assert not any(name.startswith(".") for name in left), left  # no temporary
         finally:
             disks.close()
+
+
+def test_recordings_whose_task_killed_its_workers_are_run_again_one_per_task(fleet, tmp_path):
+    import dask
+
+    folder, _ = fleet
+    jobs = plan([str(folder / "unit00[1-3]?.csv")], options=FitOptions())  # 30 units, tasks of 4
+    out = prepare_output(tmp_path / "out", force=False, resume=False)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), connect(workers=2) as client:
+        with a_busy_worker_killed(client, out) as killed:  # its task of several recordings: a KilledWorker at once
+            rows = run_batch(jobs, out, client=client, page=False).rows
+    assert killed and len(killed["tasks"]) >= 1
+    assert sorted(r["device_id"] for r in rows) == sorted(j.device_id for j in jobs)  # each once
+    assert not any("died" in (r["reason"] or "") for r in rows)  # run again alone, all calibrated
+
+
+def test_small_recordings_are_grouped_into_tasks_and_large_ones_run_alone(tmp_path):
+    from ironcal.fleet.engine import TASK_BYTES, TASK_JOBS, group_jobs
+    from ironcal.fleet.inputs import Job
+
+    small, large = tmp_path / "small.csv", tmp_path / "large.csv"
+    small.write_bytes(b"x" * 1000)
+    large.write_bytes(b"x" * (TASK_BYTES + 1))
+    jobs = [Job(f"s{k}", str(small)) for k in range(200)]
+    groups = group_jobs(jobs, workers=1)
+    assert [len(g) for g in groups] == [TASK_JOBS] * 12 + [8] and sum(groups, []) == jobs  # in order, each once
+    assert [len(g) for g in group_jobs(jobs[:100], workers=2)] == [13] * 7 + [9]  # at least 4 tasks per worker
+    mixed = [jobs[0], Job("L", str(large)), *jobs[1:37], Job("gone", str(tmp_path / "gone.csv"))]
+    groups = group_jobs(mixed, workers=1)  # 39 jobs: at most 10 a task
+    assert [[j.device_id for j in g] for g in groups[:2]] == [["s0"], ["L"]]  # the large one alone
+    assert [len(g) for g in groups[2:]] == [10, 10, 10, 7] and groups[-1][-1].device_id == "gone"

@@ -1,4 +1,5 @@
-"""Running a batch on Dask ``distributed``: one task per recording, the results table and the fleet page.
+"""Running a batch on Dask ``distributed``: a task per recording (or per few small ones), the results table and
+the fleet page.
 
 By default a :class:`distributed.LocalCluster` on this machine: one worker process per core, one thread
 each, BLAS pinned to one thread (:data:`WORKER_ENV`), listening on the loopback address only. Given a
@@ -6,8 +7,9 @@ scheduler address, the batch runs on that cluster instead; its workers must have
 see the recordings and the output folder at the same paths (a shared file system).
 
 A worker that dies while it runs a task is survived: the nanny restarts it and the scheduler gives the
-task to a worker again (:func:`ironcal.fleet.task.run_job` is idempotent). A task whose workers die
-``distributed.scheduler.allowed-failures`` times (3) becomes a row with status ``error``. Dask and pyarrow
+task to a worker again (:func:`ironcal.fleet.task.run_job` is idempotent; a task holds a few small
+recordings, :func:`group_jobs`, and when its workers die each is run again alone). A recording whose workers
+die ``distributed.scheduler.allowed-failures`` times (3) becomes a row with status ``error``. Dask and pyarrow
 are imported only when a batch runs (:func:`require` says how to install them).
 """
 
@@ -27,7 +29,7 @@ from ironcal.errors import InputError, OutputError
 from ironcal.fleet.family import Scale, flag
 from ironcal.fleet.inputs import Job
 from ironcal.fleet.results import failed_row, write_results
-from ironcal.fleet.task import CAL_FOLDER, run_job
+from ironcal.fleet.task import CAL_FOLDER, run_jobs
 
 INSTALL = "pip install 'ironcal[fleet]'"
 #: The environment of each local worker process: numpy's BLAS and OpenMP on one thread, since the
@@ -232,38 +234,87 @@ def run_batch(
     return BatchResult(rows, out, files, scales, common, started)
 
 
+#: A task's recordings: consecutive jobs up to this many bytes of input (one job at least) and :data:`TASK_JOBS`
+#: jobs. Each task costs a worker about 10 ms of Dask's own besides its work: one task per 3 000-sample recording
+#: ran 35 recordings/s with `--method paper` on one worker, eight per task 55.
+TASK_BYTES = 4 * 2**20
+TASK_JOBS = 16
+#: Tasks per worker at least, so that the last tasks do not leave workers idle for long.
+TASKS_PER_WORKER = 4
+
+
+def group_jobs(jobs: list[Job], workers: int) -> list[list[Job]]:
+    """``jobs`` in consecutive groups of at most :data:`TASK_BYTES` of recordings and :data:`TASK_JOBS` jobs, and
+    at least :data:`TASKS_PER_WORKER` groups per worker when there are enough jobs; a large recording alone."""
+    most = max(1, min(TASK_JOBS, -(-len(jobs) // (TASKS_PER_WORKER * max(workers, 1)))))
+    groups: list[list[Job]] = []
+    size = 0
+    for job in jobs:
+        n = sum(_size(p) for p in (job.path, job.accel_path) if p is not None)
+        if not groups or len(groups[-1]) >= most or size + n > TASK_BYTES:
+            groups.append([])
+            size = 0
+        groups[-1].append(job)
+        size += n
+    return groups
+
+
+def _size(path: str) -> int:
+    try:
+        return os.path.getsize(path)
+    except OSError:
+        return 0  # a row with the reason, soon
+
+
 def _run(client, jobs: list[Job], out: Path, *, resume: bool, reports: bool, on_row) -> list[dict]:
     from distributed import as_completed
 
     token = uuid.uuid4().hex[:8]
-    keys = [f"ironcal-fit-{job.device_id}-{token}" for job in jobs]
-    by_key = dict(zip(keys, jobs))
-    futures = client.map(run_job, jobs, key=keys, pure=False, out_dir=str(out), resume=resume, reports=reports)
+    options = {"out_dir": str(out), "resume": resume, "reports": reports}
+    workers = len(client.scheduler_info().get("workers", {}))
+
+    def submit(group: list[Job]):
+        key = f"ironcal-fit-{group[0].device_id}-{len(group)}-{token}"
+        return client.submit(run_jobs, group, key=key, pure=False, **options), group
+
+    pending = dict(submit(g) for g in group_jobs(jobs, workers))
     rows = []
+    running = as_completed(list(pending))
     try:
-        for future in as_completed(futures):
-            row = _row_of(future, by_key[future.key])
+        for future in running:
+            group = pending.pop(future)
+            done = _rows_of(future, group)
             future.release()
-            rows.append(row)
+            if done is None:  # its workers died: each recording again on its own, so one cannot take the others
+                for single in group:
+                    again, job = submit([single])
+                    pending[again] = job
+                    running.add(again)
+                continue
+            rows.extend(done)
             if on_row:
-                on_row(row)
+                for row in done:
+                    on_row(row)
     except BaseException:
-        client.cancel(futures)
+        client.cancel(list(pending))
         raise
     return rows
 
 
-def _row_of(future, job: Job) -> dict:
-    """The task's row, or an error row when Dask could not run it."""
+def _rows_of(future, group: list[Job]) -> list[dict] | None:
+    """The task's rows; None when the workers running a task of several recordings died (to be run one by one);
+    error rows when Dask could not run it."""
     from distributed import KilledWorker
 
     try:
         return future.result()
     except KilledWorker:
+        if len(group) > 1:
+            return None
         reason = (
             "the workers running it died (killed, out of memory or crashed) as many times as Dask allows "
             "(distributed.scheduler.allowed-failures); it was not calibrated"
         )
     except Exception as exc:  # the task itself catches everything; this is Dask failing to run it
         reason = f"the task could not run on its worker: {type(exc).__name__}: {exc}"
-    return failed_row(job.device_id, job.path, "error", reason, options_key=job.options_key)
+    return [failed_row(job.device_id, job.path, "error", reason, options_key=job.options_key) for job in group]

@@ -82,6 +82,12 @@ def run_job(job: Job, out_dir: str, *, resume: bool = False, reports: bool = Fal
     return row
 
 
+def run_jobs(jobs: list[Job], out_dir: str, *, resume: bool = False, reports: bool = False) -> list[dict]:
+    """:func:`run_job` of each job in turn, their rows in that order: one Dask task for several small
+    recordings (see :func:`ironcal.fleet.engine.group_jobs`)."""
+    return [run_job(job, out_dir, resume=resume, reports=reports) for job in jobs]
+
+
 def _calibrate(job: Job, target: Path, digest: str, out_dir: str, reports: bool) -> dict:
     """Read, fit (:func:`ironcal.calibrate`), write; the ok row."""
     from ironcal.pipeline import calibrate
