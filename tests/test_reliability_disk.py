@@ -219,3 +219,39 @@ def test_the_demo_on_a_full_disk_is_exit_2_and_leaves_no_temporary(disk, run_cli
     disk.fill(0)
     refused(run_cli("demo", "--output-dir", disk.path / "demo"), "sim.csv: the disk is full", "nothing was written")
     assert disk.leftovers() == ["demo"] and list((disk.path / "demo").iterdir()) == []  # the folder it was given
+
+
+def test_a_live_recording_on_a_disk_that_fills_ends_whole_and_the_stream_goes_on(disk):
+    pytest.importorskip("aiohttp", reason="the live extra is not installed: pip install -e '.[live]'")
+    import time
+
+    from ironcal.live.link import SerialLink
+    from ironcal.live.samples import Samples
+    from ironcal.serial.acquire import open_port
+
+    disk.fill(4 * 4096)  # room for a few hundred rows
+    with DeviceThread(seed=5, stopped=False, speed=5.0) as dev:
+        samples = Samples()
+        link = SerialLink(dev.path, 115200, "auto", None, samples, disk.path, port=open_port(dev.path, 115200))
+        link.start()
+        try:
+            deadline = time.monotonic() + 60  # a bound on a hung test, not a measurement
+            while link.recorder is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            started = link.call(link.record_start).result(timeout=30)
+            while link.recording_error is None and time.monotonic() < deadline:
+                time.sleep(0.05)
+            at_failure = len(samples)
+            while len(samples) < at_failure + 200 and time.monotonic() < deadline:
+                time.sleep(0.05)
+            info = link.call(link.recording_info).result(timeout=30)
+            streaming = link.status()
+        finally:
+            link.stop()
+    assert started["active"] and not info["active"] and streaming == "streaming"
+    assert "the disk is full" in info["error"] and "every row whole" in info["error"]
+    assert len(samples) >= at_failure + 200  # the page's stream went on
+    rec = read_recording(started["path"])
+    assert len(rec) >= 50 and f"the {len(rec)} samples before are saved" in info["error"]
+    assert disk.leftovers() == [os.path.basename(started["path"])]  # no temporary
+    assert any("recording stopped: " in e for e in link.events)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import serial
 
-from ironcal.errors import InputError, IroncalError, flag_name
+from ironcal.errors import InputError, IroncalError, OutputError, flag_name
 from ironcal.live.samples import Samples
 from ironcal.serial import protocol as P
 from ironcal.serial.acquire import CoverageTracker, CsvSink, Limits, Recorder, open_port
@@ -79,6 +79,7 @@ class SerialLink:
         self.error: str | None = None
         self.waiting: str | None = None  # why the port is not open yet
         self.recording_path: Path | None = None  # the current or last recording
+        self.recording_error: str | None = None  # why the last recording ended early (a full disk)
         self.stop_requested = False
         self._port = port
         self._opener = opener  # (path, baud) -> an open port, or InputError
@@ -124,6 +125,7 @@ class SerialLink:
 
     def record_start(self, rec: Recorder) -> dict:
         if rec.sink is None:
+            self.recording_error = None
             sink = new_recording(self.output_dir, [f"{self.comment} from {self.path} at {self.baud} baud"])
             rec.set_sink(sink)
             self.recording_path = sink.path
@@ -138,6 +140,15 @@ class SerialLink:
                 self.recording_path = None  # an empty recording leaves no file
         return self.recording_info(rec)
 
+    def _recording_failed(self, rec: Recorder, exc: OutputError) -> None:
+        """The system refused a write to the recording (a full disk): it ends, whole; the stream goes on."""
+        sink = rec.set_sink(None)
+        message, hint = exc.render(flag_name)
+        self.recording_error = message + (f" (hint: {hint})" if hint else "")
+        self.event(f"recording stopped: {self.recording_error}")
+        if sink is not None and sink.rows == 0:
+            self.recording_path = None  # an empty recording leaves no file
+
     def recording_info(self, rec: Recorder | None) -> dict:
         sink = rec.sink if rec is not None else None
         path = self.recording_path
@@ -145,6 +156,7 @@ class SerialLink:
             "active": sink is not None,
             "path": None if path is None else str(path),
             "rows": sink.rows if sink is not None else None,
+            "error": self.recording_error,
         }
 
     def clear(self, rec: Recorder) -> None:
@@ -260,6 +272,7 @@ class SerialLink:
                 on_event=self.event,
                 on_reading=self._on_reading,
                 on_pass=lambda r: self._run_commands(r),
+                on_sink_failed=self._recording_failed,
             )
             rec.tracker = CoverageTracker(max_points=COVERAGE_POINTS)
             rec.stop_requested = self.stop_requested

@@ -372,6 +372,8 @@ class Recorder:
     (:meth:`set_sink`, from ``on_pass``). ``on_reading(reading, now)`` is called for every raw sample
     recorded, ``on_pass(recorder)`` once per pass of the read loop (and while waiting for a lost port):
     there the caller may use the port between reads (``ironcal live`` sends commands from it).
+    ``on_sink_failed(recorder, error)``, when given, is called instead of stopping when the system refuses a
+    write to the sink (a full disk): the caller ends that recording (``set_sink(None)``) and the run goes on.
     """
 
     def __init__(
@@ -386,6 +388,7 @@ class Recorder:
         on_event=None,
         on_reading=None,
         on_pass=None,
+        on_sink_failed=None,
     ):
         self.port = port
         self.decoder = decoder
@@ -398,6 +401,7 @@ class Recorder:
         self.on_event = on_event or (lambda text: None)
         self.on_reading = on_reading
         self.on_pass = on_pass
+        self.on_sink_failed = on_sink_failed
         self.received = 0  # raw samples decoded (written to the sink or not)
         self.stop_requested = False
         self._recent: list[float] = []
@@ -530,7 +534,9 @@ class Recorder:
     def _limit_reached(self, now: float) -> str | None:
         lim = self.limits
         if self.sink is not None and self.sink.failed is not None:
-            return "the recording could not be written"
+            if self.on_sink_failed is None:
+                return "the recording could not be written"
+            self.on_sink_failed(self, self.sink.failed)
         if self.stop_requested:
             return "interrupted (a signal)"
         if lim.samples is not None and self._rows() >= lim.samples:

@@ -74,7 +74,8 @@ function render(msg) {
   $("lost").textContent = s.lost;
   $("corrupt").textContent = s.corrupt;
   const r = s.recording;
-  $("recording").textContent = r.active ? `${r.rows} rows → ${r.path}` : r.path ? `stopped (${r.path})` : "off";
+  $("recording").textContent = r.active ? `${r.rows} rows → ${r.path}`
+    : r.error ? `stopped: ${r.error}` : r.path ? `stopped (${r.path})` : "off";
   $("coverage").textContent = fmt(s.coverage_percent, 0);
   $("turn").textContent = s.turn_next || "keep turning";
   coverageMap(s);
