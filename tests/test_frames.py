@@ -240,3 +240,15 @@ def test_candidate_dips_are_the_dips_of_each_map():
     maps = frames.signed_permutations()[:24]
     expected = np.array([frames.dip_angles_deg(mag @ p.T, accel) for p in maps])
     assert np.allclose(frames._candidate_dips_deg(mag, accel, maps), expected, rtol=0, atol=1e-9)
+
+
+def test_best_rotation_recovers_a_rotation_and_is_never_a_reflection():
+    from ironcal.fit.ml_residuals import rotvec_matrix
+    from ironcal.frames import best_rotation
+
+    rng = np.random.default_rng(4)
+    b = rng.normal(size=(200, 3))
+    r = rotvec_matrix(np.array([0.3, -1.2, 2.0]))
+    np.testing.assert_allclose(best_rotation(b @ r.T, b), r, atol=1e-12)
+    mirrored = best_rotation(b * [1.0, 1.0, -1.0], b)  # the best orthogonal map is a reflection: not returned
+    assert np.isclose(np.linalg.det(mirrored), 1.0)

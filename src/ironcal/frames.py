@@ -149,6 +149,14 @@ def quasi_static(
     return mask
 
 
+def best_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The rotation R (3, 3, det +1) minimising Σ |aᵢ − R bᵢ|² over rows a, b (N, 3) (orthogonal Procrustes,
+    Kabsch): what no magnetometer-only fit can see between a calibrated field and the true one."""
+    u, _, vt = np.linalg.svd(np.asarray(a, dtype=float).T @ np.asarray(b, dtype=float))
+    d = np.sign(np.linalg.det(u @ vt))
+    return u @ np.diag([1.0, 1.0, d]) @ vt
+
+
 def symmetric_calibration(matrix: np.ndarray) -> np.ndarray:
     """The symmetric positive definite S with SᵀS = MᵀM: the calibration with no rotation of the sensor axes."""
     eigval, eigvec = np.linalg.eigh(np.asarray(matrix).T @ np.asarray(matrix))

@@ -10,8 +10,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TextIO
 
-import numpy as np
-
 from ironcal.commands import options as O
 from ironcal.commands.printing import format_vector, print_summary
 from ironcal.errors import InputError
@@ -44,7 +42,7 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
     from ironcal.recording import write_recording
     from ironcal.report import write_report
     from ironcal.sim import Motion, paper_sensor, simulate, write_truth
-    from ironcal.sim.presets import PAPER_C_UT, PAPER_U_PER_UT
+    from ironcal.sim.presets import PAPER_C_UT, compare_with_paper
 
     if not MIN_SAMPLES <= args.samples <= 10_000_000:
         raise InputError(f"the number of samples must be between {MIN_SAMPLES} and 10,000,000", where="--samples")
@@ -77,18 +75,14 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
     print(f"\nironcal fit {folder / 'sim.csv'} --method paper --field {truth.field_norm_uT:.3f}", file=out)
     print_summary(cal, out)
 
-    u = np.array(cal.extra["details"]["paper_U"])
+    paper = compare_with_paper(cal, truth)
     print("\ncompared with the paper (eqs. 17-18):", file=out)
-    print(f"  max |U - U_paper| = {np.max(np.abs(u - np.array(PAPER_U_PER_UT))):.2e} 1/uT", file=out)
-    print(f"  max |c - c_paper| = {np.max(np.abs(cal.offset - np.array(PAPER_C_UT))):.3f} uT", file=out)
+    print(f"  max |U - U_paper| = {paper.u_max_diff_per_uT:.2e} 1/uT", file=out)
+    print(f"  max |c - c_paper| = {paper.c_max_diff_uT:.3f} uT", file=out)
     print(f"  c fitted [uT]:  {format_vector(cal.offset, '{:9.4f}')}", file=out)
     print(f"  c paper  [uT]:  {format_vector(PAPER_C_UT, '{:9.4f}')}", file=out)
-    calibrated = cal.apply(truth.raw_noise_free_uT)
-    truth_error = np.linalg.norm(
-        calibrated - truth.field_body_uT @ _best_rotation(calibrated, truth.field_body_uT).T, axis=1
-    )
     print(
-        f"  field error on the noise-free readings: RMS {np.sqrt(np.mean(truth_error**2)):.3f} uT "
+        f"  field error on the noise-free readings: RMS {paper.field_rms_error_uT:.3f} uT "
         "(after the best rotation: a magnetometer-only fit cannot see it)",
         file=out,
     )
@@ -96,10 +90,3 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
     print(f"\nwrote {', '.join(str(folder / name) for name in OUTPUTS[:-1])}", file=out)
     print(f"report: {page}", file=out)
     return 0
-
-
-def _best_rotation(calibrated: np.ndarray, true_field: np.ndarray) -> np.ndarray:
-    """The rotation R (3, 3) minimising |calibrated − true_field Rᵀ| (orthogonal Procrustes)."""
-    u, _, vt = np.linalg.svd(calibrated.T @ true_field)
-    d = np.sign(np.linalg.det(u @ vt))
-    return u @ np.diag([1, 1, d]) @ vt

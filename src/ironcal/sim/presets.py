@@ -4,6 +4,8 @@ The local field default is the paper's Table 1 IGRF row for Rabat, north-east-do
 (F = 40.401 uT; ERRATA item 5: at 75 km altitude).
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.linalg import solve_triangular
 
@@ -21,6 +23,31 @@ from ironcal.sim.sensor import ImuModel, Sensor
 PAPER_U_PER_UT = ((0.0285, 0.0004, -0.0020), (0.0, 0.0325, -0.0031), (0.0, 0.0, 0.0304))
 #: Eq. (18): the paper's fitted centre c, uT.
 PAPER_C_UT = (-1.4028, 27.9710, -28.1013)
+
+
+@dataclass(frozen=True)
+class PaperComparison:
+    """A calibration of the paper's simulated sensor beside the paper's eqs. (17)–(18) and the simulator's truth."""
+
+    u_max_diff_per_uT: float  # max |U − U_paper|, 1/uT
+    c_max_diff_uT: float  # max |c − c_paper|, uT
+    field_rms_error_uT: float  # RMS |w − R F| on the noise-free readings, after the best rotation R, uT
+
+
+def compare_with_paper(cal, truth) -> PaperComparison:
+    """How calibration ``cal`` (the paper's method, with its ``paper_U``) of the paper's simulated sensor compares
+    with the paper's U and c and with the simulator's ``truth`` (:class:`ironcal.sim.Truth`)."""
+    from ironcal.frames import best_rotation
+
+    u = np.array(cal.extra["details"]["paper_U"])
+    calibrated = cal.apply(truth.raw_noise_free_uT)
+    rotation = best_rotation(calibrated, truth.field_body_uT)
+    error = np.linalg.norm(calibrated - truth.field_body_uT @ rotation.T, axis=1)
+    return PaperComparison(
+        u_max_diff_per_uT=float(np.max(np.abs(u - np.array(PAPER_U_PER_UT)))),
+        c_max_diff_uT=float(np.max(np.abs(cal.offset - np.array(PAPER_C_UT)))),
+        field_rms_error_uT=float(np.sqrt(np.mean(error**2))),
+    )
 
 
 def paper_sensor(
