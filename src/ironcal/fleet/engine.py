@@ -212,7 +212,7 @@ def run_batch(
         if on_start:
             on_start(started)
         try:
-            rows = _run(c, jobs, out, resume=resume, reports=reports, on_row=on_row)
+            rows = _run(c, jobs, out, started.workers, resume=resume, reports=reports, on_row=on_row)
         finally:  # the names of the calibrations written, durable once (each file is fsynced by its task)
             sync_folder(out / CAL_FOLDER)
     rows.sort(key=lambda r: r["device_id"])
@@ -266,12 +266,11 @@ def _size(path: str) -> int:
         return 0  # a row with the reason, soon
 
 
-def _run(client, jobs: list[Job], out: Path, *, resume: bool, reports: bool, on_row) -> list[dict]:
+def _run(client, jobs: list[Job], out: Path, workers: int, *, resume: bool, reports: bool, on_row) -> list[dict]:
     from distributed import as_completed
 
     token = uuid.uuid4().hex[:8]
     options = {"out_dir": str(out), "resume": resume, "reports": reports}
-    workers = len(client.scheduler_info().get("workers", {}))
 
     def submit(group: list[Job]):
         key = f"ironcal-fit-{group[0].device_id}-{len(group)}-{token}"
