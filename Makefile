@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml hatch_build.py src/ironcal/csv_native.c
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test,igrf,logs,live,fleet]'
@@ -31,8 +31,8 @@ test-python: $(STAMP) lint
 
 # Lint, format check (ruff) and type check (mypy), configured in pyproject.toml.
 lint: $(STAMP)
-	$(VENV)/bin/ruff check src tests bench firmware/tests
-	$(VENV)/bin/ruff format --check src tests bench firmware/tests
+	$(VENV)/bin/ruff check src tests bench firmware/tests hatch_build.py
+	$(VENV)/bin/ruff format --check src tests bench firmware/tests hatch_build.py
 	$(VENV)/bin/mypy
 
 clean:

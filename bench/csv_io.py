@@ -2,10 +2,12 @@
 
     .venv/bin/python bench/csv_io.py [--data DIR] [--repeat 3]
 
-Issue 14 asks ``ironcal apply`` and ``ironcal heading`` for 10⁶ rows per CPU second, whole processes.
-This script measures, in one process and one run, what the reading and the writing alone cost with
-ironcal's reader (:func:`ironcal.read_recording`) and writer (:func:`ironcal.csv_write.write_table`), and
-with the libraries one would reach for: ``numpy.loadtxt`` and ``numpy.savetxt``, pyarrow's CSV reader and
+Issue 14 asks ``ironcal apply`` and ``ironcal heading`` for reading + writing of 10⁶ rows per second
+per core. This script measures, in one process and one run, what the reading and the writing alone cost
+with ironcal's reader (:func:`ironcal.read_recording`) and writer (:func:`ironcal.csv_write.write_table`),
+each with its compiled routines (``ironcal.csv_native``, the default where they are built) and with its
+numpy paths (``ironcal.csv_native.LIBRARY`` set to None, as ``IRONCAL_PURE_PYTHON=1`` does), and with the
+libraries one would reach for: ``numpy.loadtxt`` and ``numpy.savetxt``, pyarrow's CSV reader and
 writer, and polars' when it is installed (not an ironcal dependency). CPU time is this process's (user +
 system, every thread: pyarrow and polars read with several), best of ``--repeat``. The files are those of
 ``bench/whole_process.py`` (made there if absent): 10⁶ rows of ``mx,my,mz`` (``apply``'s input) and of
@@ -30,7 +32,7 @@ for _name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from ironcal import read_recording
+from ironcal import csv_native, read_recording
 from ironcal.csv_write import write_table
 from whole_process import make_data
 
@@ -50,10 +52,26 @@ def best(fn, repeat: int) -> float:
     return min(times)
 
 
+def numpy_paths(fn):
+    """``fn`` run with ironcal's numpy paths (its compiled routines switched off for the call)."""
+
+    def run():
+        library, csv_native.LIBRARY = csv_native.LIBRARY, None
+        try:
+            return fn()
+        finally:
+            csv_native.LIBRARY = library
+
+    return run
+
+
 def readers(path: Path, columns: list[str]) -> dict:
     """Name → a function reading ``path`` into an (N, K) float array."""
-    out = {
-        "ironcal.read_recording": lambda: read_recording(path).mag,
+    out = {}
+    if csv_native.LIBRARY is not None:
+        out["ironcal.read_recording (compiled)"] = lambda: read_recording(path).mag
+    out |= {
+        "ironcal.read_recording (numpy)": numpy_paths(lambda: read_recording(path).mag),
         "numpy.loadtxt": lambda: np.loadtxt(path, delimiter=",", comments="#", skiprows=3),
     }
     try:
@@ -91,8 +109,11 @@ def writers(table: np.ndarray, fmt: str, folder: Path) -> dict:
         with open(target, "w") as f:
             write_table(f, table, fmt=fmt)
 
-    out = {
-        "ironcal.csv_write.write_table": ours,
+    out = {}
+    if csv_native.LIBRARY is not None:
+        out["ironcal.csv_write.write_table (compiled)"] = ours
+    out |= {
+        "ironcal.csv_write.write_table (numpy)": numpy_paths(ours),
         "numpy.savetxt": lambda: np.savetxt(target, table, fmt=fmt, delimiter=","),
     }
     try:
@@ -137,20 +158,21 @@ def main() -> None:
                 t = best(fn, args.repeat)
                 rows.append((command, f"read {len(columns)} columns", name, t, n * len(columns)))
                 if name.startswith("ironcal"):
-                    totals[command] = t
+                    totals[(command, name.split()[-1])] = t
             for name, fn in writers(table, fmt, Path(tmp)).items():
                 t = best(fn, 1 if name == "numpy.savetxt" else args.repeat)
                 rows.append((command, f"write {n_out} columns `{fmt}`", name, t, n * n_out))
                 if name.startswith("ironcal"):
-                    totals[command] += t
+                    totals[(command, name.split()[-1])] += t
     out = io.StringIO()
     out.write("| command's I/O | step | implementation | CPU (s) | ns per value |\n|---|---|---|---:|---:|\n")
     for command, step, name, t, values in rows:
         out.write(f"| {command} | {step} | {name} | {t:.3f} | {1e9 * t / values:.0f} |\n")
     out.write("\n")
-    for command, t in totals.items():
+    for (command, paths), t in totals.items():
         out.write(
-            f"- `{command}`: ironcal's reading + writing of 10⁶ rows take {t:.2f} s of CPU: {1e6 / t:,.0f} rows/s.\n"
+            f"- `{command}`, {paths.strip('()')}: ironcal's reading + writing of 10⁶ rows take {t:.2f} s of CPU: "
+            f"{1e6 / t:,.0f} rows/s ({'PASS' if t <= 1.0 else 'FAIL'}: target ≥ 10⁶ rows/s per core).\n"
         )
     print(out.getvalue())
 

@@ -4,8 +4,9 @@
 blocks and says whether it is plain: ASCII, no comment (``#``), no blank line, no carriage return.
 Then :func:`load` reads the region again in blocks of whole rows into one (N, K) array, so that neither
 the text nor a list of its lines is held in memory: each block of a one-character delimiter is parsed by
-:func:`ironcal.csv_parse.parse_block` (numpy's vector operations, the same doubles as ``strtod``), and a
-block it does not take (``nan``, spaces, long fields) by numpy's C ``loadtxt``, as is a region delimited
+the compiled :func:`ironcal.csv_native.parse_block` where the installation built it, else by
+:func:`ironcal.csv_parse.parse_block` (numpy's vector operations; both the same doubles as ``strtod``),
+and a block they do not take (``nan``, spaces, long fields for numpy's) by numpy's C ``loadtxt``, as is a region delimited
 by white space or whose rows end with the delimiter. Anything else — a region that is not plain, a value
 ``loadtxt`` refuses, rows of the wrong length — returns None, and the caller reads the file line by line
 as before, which finds and names the bad value (:mod:`ironcal.recording`).
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ironcal import csv_native
 from ironcal.csv_parse import parse_block
 
 #: Bytes per block of the scan.
@@ -98,7 +100,9 @@ def load(path: Path, region: Region, delim: str | None, ncols: int, trailing: bo
     out = np.empty((region.n_lines, ncols))
     row = 0
     for block in _row_blocks(path, region.offset):
-        values = parse_block(block, ncols, delim)
+        values = csv_native.parse_block(block, ncols, delim)
+        if values is None and csv_native.LIBRARY is None:  # the library takes every block the numpy path takes
+            values = parse_block(block, ncols, delim)
         if values is None:
             values = _loadtxt(io.StringIO(block.decode("ascii")), delim, None)
         if values is None or values.shape[1] != ncols or row + len(values) > len(out):

@@ -5,7 +5,8 @@
 ``savetxt`` with the same ``fmt`` and ``delimiter`` (the tests compare them), with memory bounded by
 the block:
 
-- ``%.Ng`` and ``%.Nf`` (N ≤ 15), the formats ironcal writes, are formatted by numpy's vector
+- ``%.Ng`` and ``%.Nf`` (N ≤ 15), the formats ironcal writes, are formatted by the compiled
+  :func:`ironcal.csv_native.format_block` where the installation built it (the same characters), else by numpy's vector
   operations (:func:`format_block`): each value scaled to an integer of N significant digits (or N
   decimals) by one multiplication or division by an exact power of ten, rounded, its digits taken out
   and laid into a fixed-width slot per value, the slots of a block then joined by one boolean selection.
@@ -20,6 +21,7 @@ from typing import IO
 
 import numpy as np
 
+from ironcal import csv_native
 from ironcal.errors import CalibrationError
 
 #: Rows formatted at a time: 16 384 rows × 13 columns of about 12 characters is 2.6 MB of text.
@@ -38,10 +40,19 @@ def write_table(f: IO[str], table: np.ndarray, fmt: str = "%.9g", delimiter: str
         table = table[:, None]
     row = delimiter.join([fmt] * table.shape[1]) + "\n"
     vector = _FORMAT.fullmatch(fmt) and len(delimiter) == 1 and table.shape[1] > 0
+    native = vector and csv_native.LIBRARY is not None
     for i in range(0, len(table), BLOCK_ROWS):
         block = table[i : i + BLOCK_ROWS]
-        text = format_block(block, fmt, delimiter) if vector else None
+        text = _native_block(block, fmt, delimiter) if native else None
+        if text is None and vector:
+            text = format_block(block, fmt, delimiter)
         f.write(text if text is not None else (row * len(block)) % tuple(block.ravel().tolist()))
+
+
+def _native_block(block: np.ndarray, fmt: str, delimiter: str) -> str | None:
+    """:func:`ironcal.csv_native.format_block` of ``block`` in ``fmt`` (``%.Ng``/``%.Nf``), or None."""
+    match = _FORMAT.fullmatch(fmt)
+    return csv_native.format_block(block, match[2], int(match[1]), delimiter) if match else None
 
 
 def format_block(block: np.ndarray, fmt: str, delimiter: str = ",") -> str | None:

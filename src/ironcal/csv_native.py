@@ -1,0 +1,98 @@
+"""The compiled CSV text routines (``csv_native.c``), loaded with ctypes when the installation built them.
+
+``pip install`` compiles ``csv_native.c`` into ``ironcal/_csv_native.so`` when a C compiler is found
+(``hatch_build.py``; no Python headers needed). Where it is present, :mod:`ironcal.csv_region` parses
+plain blocks with :func:`parse_block` and :mod:`ironcal.csv_write` formats ``%.Ng``/``%.Nf`` with
+:func:`format_block`: the same doubles and the same characters as the numpy paths
+(:mod:`ironcal.csv_parse`, :func:`ironcal.csv_write.format_block`) and Python's ``%``, about ten times
+less CPU a value (``bench/csv_io.py``). Where it is absent, or when the environment sets
+``IRONCAL_PURE_PYTHON=1``, :data:`LIBRARY` is None and those paths run instead; every result is the same.
+
+The library states its version (``ironcal_csv_native_version``); one built from another version of the
+source, or by a compiler that does not round each double operation once, is not used.
+"""
+
+import ctypes
+import os
+from pathlib import Path
+
+import numpy as np
+
+#: The version of ``csv_native.c`` this module calls (``IRONCAL_CSV_NATIVE_VERSION`` there).
+VERSION = 1
+#: File name of the compiled library inside the package folder.
+FILE_NAME = "_csv_native.so"
+#: Setting this environment variable to 1 makes ironcal use its numpy paths only.
+PURE_PYTHON_VARIABLE = "IRONCAL_PURE_PYTHON"
+#: Bytes of text a value can take in the library's fast paths (sign, 17 digits, point, ``e-308``) and its
+#: delimiter; and the room it wants free before any one value (its snprintf fallback).
+_VALUE_BYTES = 24
+_HEADROOM = 402
+
+
+def _load() -> ctypes.CDLL | None:
+    if os.environ.get(PURE_PYTHON_VARIABLE, "") not in ("", "0"):
+        return None
+    path = Path(__file__).with_name(FILE_NAME)
+    if not path.exists():
+        return None
+    try:
+        library = ctypes.CDLL(str(path))
+        if library.ironcal_csv_native_version() != VERSION:
+            return None
+    except (OSError, AttributeError):
+        return None
+    library.ironcal_parse_block.restype = ctypes.c_long
+    library.ironcal_parse_block.argtypes = [
+        ctypes.c_char_p,
+        ctypes.c_size_t,
+        ctypes.c_int,
+        ctypes.c_char,
+        ctypes.c_void_p,
+        ctypes.c_size_t,
+    ]
+    library.ironcal_format_block.restype = ctypes.c_long
+    library.ironcal_format_block.argtypes = [
+        ctypes.c_void_p,
+        ctypes.c_size_t,
+        ctypes.c_size_t,
+        ctypes.c_int,
+        ctypes.c_char,
+        ctypes.c_char,
+        ctypes.c_void_p,
+        ctypes.c_size_t,
+    ]
+    return library
+
+
+#: The loaded library, or None (not built, another version, or ``IRONCAL_PURE_PYTHON=1``).
+LIBRARY = _load()
+
+
+def parse_block(block: bytes, ncols: int, delim: str) -> np.ndarray | None:
+    """The values (rows, ``ncols``) of ``block``: whole rows, each ending in a newline, of plain decimal fields
+    (``[+-]digits[.digits][e[+-]digits]``) separated by the one-character ``delim``, exactly the doubles of
+    ``strtod``; None when the library is absent or the block holds anything else (the caller then reads it
+    another way)."""
+    if LIBRARY is None or len(delim) != 1 or not delim.isascii() or ncols < 1:
+        return None
+    rows = block.count(b"\n")
+    out = np.empty((rows, ncols))
+    n = LIBRARY.ironcal_parse_block(block, len(block), ncols, delim.encode(), out.ctypes.data, out.size)
+    return out if n == out.size else None
+
+
+def format_block(block: np.ndarray, kind: str, digits: int, delimiter: str) -> str | None:
+    """The CSV text of ``block`` (rows, K) with every value written as ``%.{digits}{kind}`` (``kind`` ``g``,
+    digits 1–15, or ``f``, digits 0–15) joined by the one-character ``delimiter``, each row ended by a newline:
+    exactly Python's ``%``. None when the library is absent or the format is not one of those."""
+    if LIBRARY is None or len(delimiter) != 1 or not delimiter.isascii() or block.ndim != 2 or not block.shape[1]:
+        return None
+    x = np.ascontiguousarray(block, dtype=np.float64)
+    out = np.empty(x.size * _VALUE_BYTES + _HEADROOM, np.uint8)
+    n = LIBRARY.ironcal_format_block(
+        x.ctypes.data, x.shape[0], x.shape[1], digits, kind.encode(), delimiter.encode(), out.ctypes.data, out.size
+    )
+    if n < 0:
+        return None
+    return out[:n].tobytes().decode("ascii")
