@@ -74,12 +74,21 @@ def parse_block(block: bytes, ncols: int, delim: str) -> np.ndarray | None:
     (``[+-]digits[.digits][e[+-]digits]``) separated by the one-character ``delim``, exactly the doubles of
     ``strtod``; None when the library is absent or the block holds anything else (the caller then reads it
     another way)."""
+    out = np.empty((block.count(b"\n"), ncols))
+    n = parse_into(block, ncols, delim, out.reshape(-1))
+    return out if n == out.size else None
+
+
+def parse_into(block: bytes, ncols: int, delim: str, out: np.ndarray) -> int | None:
+    """:func:`parse_block` written straight into ``out`` (a contiguous 1-D float64 array, row after row): the
+    number of values written, or None when the library is absent, the block is not plain or ``out`` has not
+    the room (``out`` may then hold some of the block's values)."""
     if LIBRARY is None or len(delim) != 1 or not delim.isascii() or ncols < 1:
         return None
-    rows = block.count(b"\n")
-    out = np.empty((rows, ncols))
+    if out.dtype != np.float64 or out.ndim != 1 or not out.flags.c_contiguous:
+        raise ValueError("parse_into needs a contiguous 1-D float64 array")
     n = LIBRARY.ironcal_parse_block(block, len(block), ncols, delim.encode(), out.ctypes.data, out.size)
-    return out if n == out.size else None
+    return n if n >= 0 else None
 
 
 def format_block(block: np.ndarray, kind: str, digits: int, delimiter: str) -> str | None:

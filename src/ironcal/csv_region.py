@@ -98,12 +98,15 @@ def load(path: Path, region: Region, delim: str | None, ncols: int, trailing: bo
             return None
         return values
     out = np.empty((region.n_lines, ncols))
+    flat = out.reshape(-1)
     row = 0
     for block in _row_blocks(path, region.offset):
-        values = csv_native.parse_block(block, ncols, delim)
-        if values is None and csv_native.LIBRARY is None:  # the library takes every block the numpy path takes
-            values = parse_block(block, ncols, delim)
-        if values is None:
+        n = csv_native.parse_into(block, ncols, delim, flat[row * ncols :])  # into place: no copy
+        if n is not None:
+            row += n // ncols
+            continue
+        values = parse_block(block, ncols, delim) if csv_native.LIBRARY is None else None  # the library takes
+        if values is None:  # every block the numpy path takes
             values = _loadtxt(io.StringIO(block.decode("ascii")), delim, None)
         if values is None or values.shape[1] != ncols or row + len(values) > len(out):
             return None

@@ -17,6 +17,7 @@ the block:
 """
 
 import re
+from collections.abc import Sequence
 from typing import IO
 
 import numpy as np
@@ -33,16 +34,25 @@ _POW10 = 10.0 ** np.arange(23)
 _LOG10_2 = float(np.log10(2.0))
 
 
-def write_table(f: IO[str], table: np.ndarray, fmt: str = "%.9g", delimiter: str = ",") -> None:
-    """Write ``table`` (N, K) to ``f`` as N lines of K values formatted by ``fmt`` and joined by ``delimiter``."""
-    table = np.asarray(table, dtype=float)
-    if table.ndim == 1:
-        table = table[:, None]
-    row = delimiter.join([fmt] * table.shape[1]) + "\n"
-    vector = _FORMAT.fullmatch(fmt) and len(delimiter) == 1 and table.shape[1] > 0
+def write_table(f: IO[str], table: np.ndarray | Sequence[np.ndarray], fmt: str = "%.9g", delimiter: str = ",") -> None:
+    """Write ``table`` (N, K) to ``f`` as N lines of K values formatted by ``fmt`` and joined by ``delimiter``.
+
+    ``table`` may also be a list of its K columns (each (N,)): the blocks are then put together from them,
+    without the (N, K) table in memory."""
+    columns = None
+    if isinstance(table, list | tuple):
+        columns = [np.asarray(c, dtype=float) for c in table]
+        n, k = (len(columns[0]) if columns else 0), len(columns)
+    else:
+        table = np.asarray(table, dtype=float)
+        if table.ndim == 1:
+            table = table[:, None]
+        n, k = table.shape
+    row = delimiter.join([fmt] * k) + "\n"
+    vector = _FORMAT.fullmatch(fmt) and len(delimiter) == 1 and k > 0
     native = vector and csv_native.LIBRARY is not None
-    for i in range(0, len(table), BLOCK_ROWS):
-        block = table[i : i + BLOCK_ROWS]
+    for i in range(0, n, BLOCK_ROWS):
+        block = np.column_stack([c[i : i + BLOCK_ROWS] for c in columns]) if columns else table[i : i + BLOCK_ROWS]
         text = _native_block(block, fmt, delimiter) if native else None
         if text is None and vector:
             text = format_block(block, fmt, delimiter)
@@ -214,18 +224,31 @@ def _lay_out(z, places, whole, negative, slots) -> None:
         slots[:, width - 1 - j] = c  # a strided column: a third of the CPU of a (width, n) block transposed
 
 
-def check_finite(table: np.ndarray, where: str, what: str = "a calibrated value", missing=None) -> None:
+def check_finite(
+    table: np.ndarray | Sequence[np.ndarray], where: str, what: str = "a calibrated value", missing=None
+) -> None:
     """Refuse to write a table holding NaN or infinity (an overflow of a calculation on extreme values): a
     result that is not a number is never written as if it were one. Raises :class:`CalibrationError`.
 
-    ``missing`` (N,) marks the rows whose NaN is the documented "no value" (a heading of an overflowed sample).
+    ``table`` (N, K) or (N,), or a list of its columns (each (N,)). ``missing`` (N,) marks the rows whose NaN
+    is the documented "no value" (a heading of an overflowed sample).
     """
-    table = np.asarray(table, dtype=float)
-    bad = ~np.isfinite(table)
-    if missing is not None:
-        bad[np.asarray(missing, dtype=bool)] &= ~np.isnan(table[np.asarray(missing, dtype=bool)])
+    if isinstance(table, list | tuple):
+        columns = [np.asarray(c, dtype=float) for c in table]
+    else:
+        array = np.asarray(table, dtype=float)
+        columns = [array] if array.ndim < 2 else [array[:, j] for j in range(array.shape[1])]
+    if not columns:
+        return
+    bad = np.zeros(len(columns[0]), dtype=bool)
+    allowed = None if missing is None else np.asarray(missing, dtype=bool)
+    for column in columns:
+        not_finite = ~np.isfinite(column)
+        if allowed is not None:
+            not_finite[allowed] &= ~np.isnan(column[allowed])
+        bad |= not_finite
     if bad.any():
-        row = int(np.flatnonzero(bad.any(axis=-1) if bad.ndim > 1 else bad)[0])
+        row = int(np.flatnonzero(bad)[0])
         raise CalibrationError(
             f"{what} is not a finite number (sample {row + 1}: an overflow), so nothing was written",
             where=where,

@@ -472,16 +472,22 @@ def dip_statistics(mag: np.ndarray, accel: np.ndarray, use: np.ndarray) -> DipSt
     """
     use = np.asarray(use, dtype=bool)
     mag, accel = np.asarray(mag, dtype=float), np.asarray(accel, dtype=float)
-    if not use.all():
-        mag, accel = mag[use], accel[use]  # only these: the others may be extreme samples
-    size_m, size_a = vectors.row_norms(mag), vectors.row_norms(accel)
-    keep = (size_a > 0) & (size_m > 0)
+    rows = None if use.all() else np.flatnonzero(use)  # only these: the others may be extreme samples
+    n = len(use) if rows is None else len(rows)
+    dips, keep = np.empty(n), np.empty(n, dtype=bool)
+    for i in range(0, n, vectors.BLOCK):  # in blocks: no N×3 temporaries; each dip the whole-array expression's
+        block = slice(i, i + vectors.BLOCK)
+        m, a = (mag[block], accel[block]) if rows is None else (mag[rows[block]], accel[rows[block]])
+        size_m, size_a = vectors.row_norms(m), vectors.row_norms(a)
+        keep[block] = kept = (size_a > 0) & (size_m > 0)
+        if not kept.all():
+            m, a, size_m, size_a = m[kept], a[kept], size_m[kept], size_a[kept]
+        dips[block][kept] = _dips_deg(m / size_m[:, None], -a / size_a[:, None])  # dip_angles_deg, lengths once
     n_kept = int(keep.sum())
     if n_kept < MIN_STATIC_SAMPLES:
         return None
-    if n_kept < len(keep):
-        mag, accel, size_m, size_a = mag[keep], accel[keep], size_m[keep], size_a[keep]
-    dips = _dips_deg(mag / size_m[:, None], -accel / size_a[:, None])  # dip_angles_deg, the lengths found once
+    if n_kept < n:
+        dips = dips[keep]
     return DipStatistics(float(dips.mean()), float(dips.std()), n_kept)
 
 

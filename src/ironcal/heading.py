@@ -27,7 +27,7 @@ from ironcal.errors import InputError
 from ironcal.fit.extreme import extreme_samples
 from ironcal.geomag import DateLike, Place, field_at
 from ironcal.recording import Recording
-from ironcal.vectors import row_norms
+from ironcal.vectors import BLOCK, row_norms
 
 #: Beyond this |pitch| (degrees) the x axis is nearly vertical and its azimuth ill-defined.
 GIMBAL_PITCH_DEG = 80.0
@@ -123,13 +123,20 @@ def tilt_compensated(mag: np.ndarray, accel: np.ndarray, declination_deg: float 
 
     The sines and cosines of roll and pitch are taken from the specific force itself (cos roll =
     −f_z / √(f_y² + f_z²), ...), not from the angles: four transcendental functions per sample fewer,
-    the same numbers to rounding (:class:`Tilt`)."""
-    tilt = Tilt.of(accel)
-    north, east, down = tilt.level(mag)
-    magnetic = wrap_360(np.degrees(np.arctan2(east, north)))
+    the same numbers to rounding (:class:`Tilt`). Computed over blocks of :data:`ironcal.vectors.BLOCK`
+    samples (each sample's numbers are those of the whole-array expressions; the temporaries stay small)."""
+    mag, accel = np.asarray(mag, dtype=float), np.asarray(accel, dtype=float)
+    n = len(accel)
+    roll, pitch, magnetic, dip = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for i in range(0, n, BLOCK):
+        rows = slice(i, i + BLOCK)
+        tilt = Tilt.of(accel[rows])
+        north, east, down = tilt.level(mag[rows])
+        roll[rows], pitch[rows] = tilt.roll_deg, tilt.pitch_deg
+        magnetic[rows] = wrap_360(np.degrees(np.arctan2(east, north)))
+        dip[rows] = np.degrees(np.arctan2(down, np.hypot(north, east)))
     true = None if declination_deg is None else wrap_360(magnetic + declination_deg)
-    dip = np.degrees(np.arctan2(down, np.hypot(north, east)))
-    return Headings(roll_deg=tilt.roll_deg, pitch_deg=tilt.pitch_deg, magnetic_deg=magnetic, true_deg=true, dip_deg=dip)
+    return Headings(roll_deg=roll, pitch_deg=pitch, magnetic_deg=magnetic, true_deg=true, dip_deg=dip)
 
 
 def angle_difference_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -341,8 +348,7 @@ def write_headings(
         columns.append(h.true_deg)
     names.append("dip_deg")
     columns.append(h.dip_deg)
-    table = np.column_stack(columns)
-    check_finite(table, str(output), "a heading", missing=result.no_heading)  # nan: no heading (overflowed)
+    check_finite(columns, str(output), "a heading", missing=result.no_heading)  # nan: no heading (overflowed)
     with atomic_write(output) as f:
         f.write(
             f"# ironcal heading of {rec.source} with {cal_source or 'a calibration'}"
@@ -359,4 +365,4 @@ def write_headings(
             else "# declination: not given, no true heading\n"
         )
         f.write(",".join(names) + "\n")
-        write_table(f, table, fmt="%.6f", delimiter=",")
+        write_table(f, columns, fmt="%.6f", delimiter=",")  # from the columns: no N×K table

@@ -93,7 +93,8 @@ def extreme_samples(
 
     mag = np.asarray(mag, dtype=float)
     n = len(mag)
-    kept = mag if exclude is None else mag[~np.asarray(exclude, dtype=bool)]
+    excluded = None if exclude is None else np.asarray(exclude, dtype=bool)
+    kept = mag if excluded is None or not excluded.any() else mag[~excluded]  # no copy when nothing is left out
     if len(kept) == 0:
         return Extreme(np.zeros(n, dtype=bool), np.zeros(3), np.inf, None, units)
     sub = kept[:: max(1, len(kept) // MEDIAN_SAMPLES)]
@@ -106,8 +107,8 @@ def extreme_samples(
     per_ut = MAG_UNITS_UT.get(units)
     reach = SENSOR_REACH_UT / per_ut if per_ut else None
     far = _far(mag, centre, limit if spread > 0 and np.isfinite(limit) else None, reach)
-    if exclude is not None:
-        far &= ~np.asarray(exclude, dtype=bool)
+    if excluded is not None:
+        far &= ~excluded
     low, high = SPREAD_RANGE
     if spread != 0 and not low <= spread <= high:  # nan too: distances that overflowed
         spread_text = f"over {spread:.3g} {units}" if math.isfinite(spread) else "so far that their distances overflow"
