@@ -129,12 +129,16 @@ def make_data(data: Path) -> dict[str, Path]:
     return files
 
 
-# Reading + writing alone, as a process: the command's input read by ironcal, a table of its output's shape
-# written by ironcal (argv: input, output, columns kept, format).
+# Reading + writing alone, as a process run as ironcal's commands run (one BLAS thread, freed memory kept
+# once the input is to be read): the command's input read by ironcal, a table of its output's shape written
+# by ironcal (argv: input, output, columns kept, format).
 _READ_WRITE = """
 import sys
-from ironcal import read_recording
+from ironcal import allocator, blas_threads
+blas_threads.limit()
+allocator.keep_freed_memory()
 from ironcal.csv_write import write_table
+from ironcal.recording import read_recording
 rec = read_recording(sys.argv[1])
 columns = [rec.mag[:, 0], rec.mag[:, 1], rec.mag[:, 2]] + ([] if rec.accel is None else [rec.accel[:, 0], rec.accel[:, 1]])
 with open(sys.argv[2], "w") as f:
