@@ -51,11 +51,8 @@ static int is_digit(char c) { return c >= '0' && c <= '9'; }
  * the field returned, or NULL when the field is not a plain decimal or its value is not finite. */
 static const char *parse_field(const char *p, const char *end, double *out) {
     const char *start = p;
-    int negative = 0;
-    if (p < end && (*p == '+' || *p == '-')) {
-        negative = *p == '-';
-        p++;
-    }
+    int negative = *p == '-'; /* p < end: the block ends with a newline */
+    p += negative | (*p == '+'); /* no branch: signs are random in a column */
     uint64_t mantissa = 0;
     int digits = 0, exact = 1;
     long places = 0;
@@ -148,33 +145,42 @@ static const char DIGIT_PAIRS[201] = "000102030405060708091011121314151617181920
                                      "40414243444546474849505152535455565758596061626364656667686970717273747576777879"
                                      "8081828384858687888990919293949596979899";
 
-/* The decimal digits of v (below 100 000), exactly `count` of them (zeros on the left), written at out. */
-static void put_digits(char *out, unsigned v, int count) {
-    char *p = out + count;
-    for (; count >= 2; count -= 2) {
-        p -= 2;
-        memcpy(p, &DIGIT_PAIRS[2 * (v % 100)], 2);
-        v /= 100;
+/* The n digits (1 <= n <= 4) of v (below 10^n, zeros on the left) at out. */
+static void put_up_to_4(char *out, uint32_t v, int n) {
+    switch (n) {
+    case 1:
+        out[0] = (char)('0' + v);
+        break;
+    case 2:
+        memcpy(out, &DIGIT_PAIRS[2 * v], 2);
+        break;
+    case 3:
+        out[0] = (char)('0' + v / 100);
+        memcpy(out + 1, &DIGIT_PAIRS[2 * (v % 100)], 2);
+        break;
+    default:
+        memcpy(out, &DIGIT_PAIRS[2 * (v / 100)], 2);
+        memcpy(out + 2, &DIGIT_PAIRS[2 * (v % 100)], 2);
     }
-    if (count)
-        p[-1] = (char)('0' + v % 10);
 }
 
-/* The four digits of v (below 10 000) at out. */
-static void put4(char *out, uint32_t v) {
-    memcpy(out, &DIGIT_PAIRS[2 * (v / 100)], 2);
-    memcpy(out + 2, &DIGIT_PAIRS[2 * (v % 100)], 2);
+/* The n digits (1 <= n <= 8) of v (below 10^n) at out. */
+static void put_up_to_8(char *out, uint32_t v, int n) {
+    if (n > 4) {
+        put_up_to_4(out, v / 10000, n - 4);
+        put_up_to_4(out + n - 4, v % 10000, 4);
+    } else
+        put_up_to_4(out, v, n);
 }
 
-/* The sixteen digits of v (below 10^16, zeros on the left) at out, in independent 32-bit steps, then sixteen
- * '0' after them (room for the fixed-size moves of the callers). */
-static void put16(char *out, uint64_t v) {
-    uint32_t high = (uint32_t)(v / 100000000), low = (uint32_t)(v % 100000000);
-    put4(out, high / 10000);
-    put4(out + 4, high % 10000);
-    put4(out + 8, low / 10000);
-    put4(out + 12, low % 10000);
-    memset(out + 16, '0', 16);
+/* The n digits (1 <= n <= 16) of v (below 10^n, zeros on the left) at out: stored straight into place, in
+ * independent 32-bit steps. */
+static void put_digits(char *out, uint64_t v, int n) {
+    if (n > 8) {
+        put_up_to_8(out, (uint32_t)(v / 100000000), n - 8);
+        put_up_to_8(out + n - 8, (uint32_t)(v % 100000000), 8);
+    } else
+        put_up_to_8(out, (uint32_t)v, n);
 }
 
 static const uint64_t POW10_INT[17] = {1ULL,
@@ -194,6 +200,39 @@ static const uint64_t POW10_INT[17] = {1ULL,
                                         100000000000000ULL,
                                         1000000000000000ULL,
                                         10000000000000000ULL};
+
+/* z / 10^k (k <= 16) in *high and the remainder in *low: a division by a constant in each case (the compiler
+ * makes it a multiplication), k being the same for most values of a column. */
+static void split(uint64_t z, int k, uint64_t *high, uint64_t *low) {
+    uint64_t q;
+    switch (k) {
+#define CASE(K, P)                                                                                                     \
+    case K:                                                                                                            \
+        q = z / P;                                                                                                     \
+        break;
+        CASE(0, 1ULL)
+        CASE(1, 10ULL)
+        CASE(2, 100ULL)
+        CASE(3, 1000ULL)
+        CASE(4, 10000ULL)
+        CASE(5, 100000ULL)
+        CASE(6, 1000000ULL)
+        CASE(7, 10000000ULL)
+        CASE(8, 100000000ULL)
+        CASE(9, 1000000000ULL)
+        CASE(10, 10000000000ULL)
+        CASE(11, 100000000000ULL)
+        CASE(12, 1000000000000ULL)
+        CASE(13, 10000000000000ULL)
+        CASE(14, 100000000000000ULL)
+        CASE(15, 1000000000000000ULL)
+    default:
+        q = z / 10000000000000000ULL;
+#undef CASE
+    }
+    *high = q;
+    *low = z - q * POW10_INT[k];
+}
 
 /* s (0 <= s < 2^53, an integer-scaled value) rounded to the nearest integer in *r, when the double decides
  * it: more than 4 units in the last place of s from a tie (s is the exact value after one rounding). */
@@ -223,8 +262,8 @@ static int scaled(double ax, int power, double *s) {
  * decide them (the caller then asks snprintf). */
 static int general(char *out, double x, int precision) {
     char *p = out;
-    if (signbit(x))
-        *p++ = '-';
+    *p = '-'; /* kept by a negative value (no branch: signs are random in a column) */
+    p += signbit(x) != 0;
     double ax = fabs(x);
     if (ax == 0) {
         *p++ = '0';
@@ -263,41 +302,41 @@ static int general(char *out, double x, int precision) {
         z /= 10;
         significant--;
     }
-    char buffer[32]; /* the digits, then copied by fixed-size moves: out has room beyond the value */
-    put16(buffer, z);
-    const char *d = buffer + 16 - significant;
+    uint64_t high, low;
     if (e0 >= -4 && e0 < precision) {
         if (e0 >= 0) {
             int whole = e0 + 1;
             if (significant <= whole) {
-                memcpy(p, d, 16);
-                memset(p + significant, '0', 16);
+                put_digits(p, z, significant);
+                memset(p + significant, '0', (size_t)(whole - significant));
                 p += whole;
             } else {
-                memcpy(p, d, 16);
+                split(z, significant - whole, &high, &low);
+                put_digits(p, high, whole);
                 p += whole;
                 *p++ = '.';
-                memcpy(p, d + whole, 16);
+                put_digits(p, low, significant - whole);
                 p += significant - whole;
             }
         } else {
-            memcpy(p, "0.00000", 8); /* "0." and the zeros after the point, -e0 - 1 of them */
+            memcpy(p, "0.0000", 6); /* "0." and the -e0 - 1 zeros after the point */
             p += 2 - e0 - 1;
-            memcpy(p, d, 16);
+            put_digits(p, z, significant);
             p += significant;
         }
     } else {
-        *p++ = d[0];
+        split(z, significant - 1, &high, &low);
+        *p++ = (char)('0' + high);
         if (significant > 1) {
             *p++ = '.';
-            memcpy(p, d + 1, 16);
+            put_digits(p, low, significant - 1);
             p += significant - 1;
         }
         *p++ = 'e';
         *p++ = e0 < 0 ? '-' : '+';
         int e = abs(e0);
         int n = e >= 100 ? 3 : 2;
-        put_digits(p, (unsigned)e, n);
+        put_digits(p, (uint64_t)e, n);
         p += n;
     }
     return (int)(p - out);
@@ -306,26 +345,21 @@ static int general(char *out, double x, int precision) {
 /* "%.{decimals}f" of x, not nan or infinite, at out; the characters written, or 0 as for general. */
 static int fixed(char *out, double x, int decimals) {
     char *p = out;
-    if (signbit(x))
-        *p++ = '-';
+    *p = '-'; /* kept by a negative value (no branch: signs are random in a column) */
+    p += signbit(x) != 0;
     double s = fabs(x) * POW10[decimals], r;
     if (!(s < 4503599627370496.0) || !rounded(s, &r)) /* 2^52 */
         return 0;
-    uint64_t z = (uint64_t)r;
-    int n = 1; /* digits of z, at least one before the point */
-    while (n < 16 && z >= POW10_INT[n])
+    uint64_t whole, fraction;
+    split((uint64_t)r, decimals, &whole, &fraction);
+    int n = 1; /* digits before the point, at least one */
+    while (n < 16 && whole >= POW10_INT[n])
         n++;
-    if (n < decimals + 1)
-        n = decimals + 1;
-    char buffer[32];
-    put16(buffer, z);
-    const char *d = buffer + 16 - n;
-    int whole = n - decimals;
-    memcpy(p, d, 16);
-    p += whole;
+    put_digits(p, whole, n);
+    p += n;
     if (decimals) {
         *p++ = '.';
-        memcpy(p, d + whole, 16);
+        put_digits(p, fraction, decimals);
         p += decimals;
     }
     return (int)(p - out);

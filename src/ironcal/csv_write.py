@@ -39,20 +39,21 @@ def write_table(f: IO[str], table: np.ndarray | Sequence[np.ndarray], fmt: str =
 
     ``table`` may also be a list of its K columns (each (N,)): the blocks are then put together from them,
     without the (N, K) table in memory."""
-    columns = None
+    columns: list[np.ndarray] | None = None
+    array = np.zeros((0, 0))
     if isinstance(table, list | tuple):
         columns = [np.asarray(c, dtype=float) for c in table]
         n, k = (len(columns[0]) if columns else 0), len(columns)
     else:
-        table = np.asarray(table, dtype=float)
-        if table.ndim == 1:
-            table = table[:, None]
-        n, k = table.shape
+        array = np.asarray(table, dtype=float)
+        if array.ndim == 1:
+            array = array[:, None]
+        n, k = array.shape
     row = delimiter.join([fmt] * k) + "\n"
     vector = _FORMAT.fullmatch(fmt) and len(delimiter) == 1 and k > 0
     native = vector and csv_native.LIBRARY is not None
     for i in range(0, n, BLOCK_ROWS):
-        block = np.column_stack([c[i : i + BLOCK_ROWS] for c in columns]) if columns else table[i : i + BLOCK_ROWS]
+        block = np.column_stack([c[i : i + BLOCK_ROWS] for c in columns]) if columns else array[i : i + BLOCK_ROWS]
         text = _native_block(block, fmt, delimiter) if native else None
         if text is None and vector:
             text = format_block(block, fmt, delimiter)
