@@ -301,3 +301,49 @@ def test_apply_and_heading_write_the_same_bytes_with_either_implementation(tmp_p
         )
         outputs[mode] = (applied.read_bytes(), heading.read_bytes())
     assert outputs["0"] == outputs["1"]
+
+
+def test_a_fuzzer_finds_no_difference_from_strtod_and_snprintf(tmp_path):
+    """libFuzzer with AddressSanitizer and UndefinedBehaviorSanitizer over tests/fuzz_csv_native.c: the parser
+    against strtod, the formatter against glibc's snprintf, for 15 s (``IRONCAL_FUZZ_SECONDS`` to change)."""
+    if not shutil.which("clang"):
+        pytest.skip("clang is not installed (Debian: clang and libclang-rt-N-dev give libFuzzer)")
+    harness = ROOT / "tests" / "fuzz_csv_native.c"
+    exe = tmp_path / "fuzz_csv_native"
+    flags = ["-std=c11", "-g", "-O1", "-fsanitize=fuzzer,address,undefined", "-fno-sanitize-recover=all"]
+    build = subprocess.run(
+        [
+            "clang",
+            *flags,
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-ffp-contract=off",
+            str(harness),
+            str(SOURCE),
+            "-lm",
+            "-o",
+            str(exe),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    if build.returncode != 0 and "fuzzer" in build.stderr and not exe.exists():
+        pytest.skip(f"clang cannot link libFuzzer here: {build.stderr.strip()[-200:]}")
+    assert build.returncode == 0, build.stderr
+    corpus = tmp_path / "corpus"
+    corpus.mkdir()
+    seeds = [b"\x00" + b"13.65,-2.85,40.4\n", b"\x01" + b"-0.444808994\t1e-05\n", b"\x02" + b"1e22,.5,-0\n"]
+    seeds.append(np.array([0.1, -1e-300, 123456789.5, 2.5, 1e16, 5e-324]).tobytes())
+    for i, seed in enumerate(seeds):
+        (corpus / f"seed{i}").write_bytes(seed)
+    seconds = os.environ.get("IRONCAL_FUZZ_SECONDS", "15")
+    run = subprocess.run(
+        [str(exe), f"-max_total_time={seconds}", "-max_len=512", "-timeout=5", "-rss_limit_mb=1024", str(corpus)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    done = re.search(r"Done (\d+) runs", run.stderr)
+    assert done and int(done[1]) > 1000, run.stderr[-1000:]
