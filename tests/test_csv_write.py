@@ -52,3 +52,43 @@ def test_a_value_too_long_for_the_vector_path_sends_the_block_to_python():
     out = io.StringIO()
     write_table(out, block, fmt="%.6f")
     assert out.getvalue() == _python(block, "%.6f")
+
+
+@pytest.mark.parametrize("as_columns", [False, True], ids=["table", "columns"])
+def test_check_finite_names_the_first_row_that_is_not_a_number_and_allows_the_missing_ones(as_columns):
+    from ironcal.csv_write import check_finite
+    from ironcal.errors import CalibrationError
+
+    table = np.arange(30.0).reshape(10, 3)
+    table[4, 2], table[6, 0] = np.nan, np.inf
+    given = [table[:, j] for j in range(3)] if as_columns else table
+    with pytest.raises(CalibrationError, match=r"sample 5: an overflow"):
+        check_finite(given, "out.csv", "a heading")
+    missing = np.zeros(10, dtype=bool)
+    missing[4] = True  # row 5's nan is the documented "no value": the infinity of row 7 is still refused
+    with pytest.raises(CalibrationError, match=r"sample 7: an overflow"):
+        check_finite(given, "out.csv", "a heading", missing=missing)
+    table[6, 0] = 1.0
+    check_finite([table[:, j] for j in range(3)] if as_columns else table, "out.csv", missing=missing)
+    missing[4] = False
+    with pytest.raises(CalibrationError):
+        check_finite(table, "out.csv")
+    check_finite(table[:, 0], "out.csv")  # one column, all finite
+
+
+def test_apply_of_a_sample_whose_calibrated_value_overflows_writes_nothing(tmp_path, run_cli):
+    rec, cal, out = tmp_path / "r.csv", tmp_path / "cal.json", tmp_path / "applied.csv"
+    run = run_cli("simulate", "--preset", "paper", "--samples", "400", "--seed", "3", "-o", rec)
+    assert run.code == 0, run.err
+    assert run_cli("fit", rec, "--method", "paper", "--field", "40.4", "-o", cal).code == 0  # µT to µT
+    rows = rec.read_text().splitlines()
+    header = next(i for i, line in enumerate(rows) if line.startswith("t,") or line.startswith("mx"))
+    names = rows[header].split(",")
+    cells = rows[header + 5].split(",")
+    for axis in ("mx", "my", "mz"):
+        cells[names.index(axis)] = "1.7e308"  # finite, but not once calibrated
+    rows[header + 5] = ",".join(cells)
+    rec.write_text("\n".join(rows) + "\n")
+    r = run_cli("apply", cal, rec, "-o", out)
+    assert r.code == 3 and "not a finite number" in r.err and "nothing was written" in r.err, r.err
+    assert not out.exists() and [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []

@@ -255,3 +255,13 @@ def test_a_live_recording_on_a_disk_that_fills_ends_whole_and_the_stream_goes_on
     assert len(rec) >= 50 and f"the {len(rec)} samples before are saved" in info["error"]
     assert disk.leftovers() == [os.path.basename(started["path"])]  # no temporary
     assert any("recording stopped: " in e for e in link.events)
+
+
+def test_board_fit_output_on_a_full_disk_is_exit_2_with_the_fit_shown_and_the_recording_kept(disk, tmp_path, run_cli):
+    disk.fill(0)
+    cal, record = disk.path / "cal.json", tmp_path / "fit.csv"
+    with DeviceThread(seed=5, stopped=True, speed=10.0) as dev:
+        r = run_cli("board-fit", "--port", dev.path, "--no-display", "--samples", "3000", "-o", cal, "--record", record)
+    refused(r, "the disk is full", "nothing was written")
+    assert "board fit (paper (on board))" in r.out  # the result is shown even though it could not be saved
+    assert len(read_recording(record)) > 1000 and disk.leftovers() == []
