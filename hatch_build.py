@@ -7,7 +7,9 @@ results, about three times the CPU for large files). ``IRONCAL_BUILD_NATIVE=0`` 
 ``IRONCAL_BUILD_NATIVE=1`` makes a failed compilation fail the build.
 
 An editable install (``pip install -e .``) compiles the library into ``src/ironcal/`` beside its source (the
-package is imported from there); a wheel carries it as a platform file (tag ``py3-none-<platform>``).
+package is imported from there), first removing the one an earlier install left, so a skipped or failed
+compilation never leaves a library of older source; a wheel carries it as a platform file (tag
+``py3-none-<platform>``).
 """
 
 import os
@@ -51,20 +53,28 @@ def compile_library(root: Path, output: Path) -> str | None:
 
 class NativeBuildHook(BuildHookInterface):
     PLUGIN_NAME = "custom"
+    _build: Path | None = None
+
+    def finalize(self, version: str, build_data: dict, artifact_path: str) -> None:
+        if self._build is not None:  # the wheel holds its copy now
+            shutil.rmtree(self._build, ignore_errors=True)
 
     def initialize(self, version: str, build_data: dict) -> None:
         if self.target_name != "wheel":
             return
         wanted = os.environ.get("IRONCAL_BUILD_NATIVE", "")
-        if wanted == "0":
-            return
         root = Path(self.root)
+        in_tree = root / "src" / "ironcal" / LIBRARY
         if version == "editable":
-            output = root / "src" / "ironcal" / LIBRARY
-            failure = compile_library(root, output)
+            in_tree.unlink(missing_ok=True)  # never a library of older source left to load
+            if wanted == "0":
+                return
+            failure = compile_library(root, in_tree)
         else:
-            build = Path(tempfile.mkdtemp(prefix="ironcal-native-"))
-            output = build / LIBRARY
+            if wanted == "0":
+                return
+            self._build = Path(tempfile.mkdtemp(prefix="ironcal-native-"))
+            output = self._build / LIBRARY
             failure = compile_library(root, output)
             if failure is None:
                 build_data["force_include"][str(output)] = f"ironcal/{LIBRARY}"

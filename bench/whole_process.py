@@ -137,12 +137,12 @@ import sys
 from ironcal import allocator, blas_threads
 blas_threads.limit()
 allocator.keep_freed_memory()
-from ironcal.csv_write import write_table
+from ironcal.csv_write import write_columns
 from ironcal.recording import read_recording
 rec = read_recording(sys.argv[1])
 columns = [rec.mag[:, 0], rec.mag[:, 1], rec.mag[:, 2]] + ([] if rec.accel is None else [rec.accel[:, 0], rec.accel[:, 1]])
 with open(sys.argv[2], "w") as f:
-    write_table(f, columns[: int(sys.argv[3])], fmt=sys.argv[4])
+    write_columns(f, columns[: int(sys.argv[3])], fmt=sys.argv[4])
 """
 
 

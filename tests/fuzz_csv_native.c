@@ -36,12 +36,12 @@ static void check_parse(const uint8_t *data, size_t size) {
         /* every field again, by strtod */
         size_t start = 0;
         long k = 0;
-        char field[256];
+        char *field = malloc(length + 1); /* a field may be the whole block */
         for (size_t i = 0; i < length; i++) {
             if (text[i] != delimiter && text[i] != '\n')
                 continue;
             size_t len = i - start;
-            if (len >= sizeof field || k >= n)
+            if (k >= n)
                 abort();
             memcpy(field, text + start, len);
             field[len] = '\0';
@@ -54,6 +54,7 @@ static void check_parse(const uint8_t *data, size_t size) {
         }
         if (k != n)
             abort();
+        free(field);
     }
     free(values);
     free(text);

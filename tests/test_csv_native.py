@@ -117,6 +117,10 @@ def test_any_doubles_are_written_as_python_writes_them(values, fmt, delimiter):
 @needs_library
 def test_formats_beyond_the_library_are_refused():
     block = np.ones((2, 2))
+    assert csv_native.format_block(block, "g", 2**32 + 9, ",") is None  # not wrapped to 9 by C's int
+    out = io.StringIO()
+    with pytest.raises((ValueError, OverflowError)):  # Python's own refusal, as before the library
+        csv_write.write_table(out, block, fmt="%.4294967305g")
     assert csv_native.format_block(block, "g", 16, ",") is None
     assert csv_native.format_block(block, "g", 0, ",") is None
     assert csv_native.format_block(block, "f", 16, ",") is None
@@ -178,6 +182,57 @@ def test_a_field_parses_to_the_double_float_gives(field):
 @pytest.mark.parametrize("field", REFUSED)
 def test_anything_else_is_refused(field):
     assert csv_native.parse_block(f"{field}\n".encode(), 1, ",") is None
+
+
+@needs_library
+def test_an_exponent_too_long_to_count_is_not_cancelled_by_the_places():
+    field = "0." + "0" * 99_999 + "1e1000000"  # float: inf, the places cancel the exponent's first digits only
+    assert float(field) == float("inf") and csv_native.parse_block(f"{field}\n".encode(), 1, ",") is None
+    exact = "0." + "0" * 99_998 + "1e99999"  # 10^-99999 · 10^99999, counted exactly
+    assert _same(csv_native.parse_block(f"{exact}\n".encode(), 1, ","), np.array([[float(exact)]]))
+    assert csv_native.parse_block(b"1e-1000000\n", 1, ",")[0, 0] == 0.0  # strtod's (a short field)
+
+
+def _comma_locale(tmp_path, monkeypatch) -> bool:
+    """Switch LC_NUMERIC to a locale whose decimal point is a comma: an installed one, else one compiled
+    into ``tmp_path`` by glibc's localedef (from Debian's ``locales`` sources); False when neither can be."""
+    import locale
+
+    for name in ("de_DE.UTF-8", "de_DE.utf8", "fr_FR.UTF-8", "fr_FR.utf8"):
+        try:
+            locale.setlocale(locale.LC_NUMERIC, name)
+            return True
+        except locale.Error:
+            continue
+    if shutil.which("localedef") and Path("/usr/share/i18n/locales/de_DE").exists():
+        subprocess.run(["localedef", "-i", "de_DE", "-f", "UTF-8", str(tmp_path / "de_DE.UTF-8")], capture_output=True)
+        if (tmp_path / "de_DE.UTF-8").is_dir():
+            monkeypatch.setenv("LOCPATH", str(tmp_path))  # read by glibc's setlocale at the call
+            try:
+                locale.setlocale(locale.LC_NUMERIC, "de_DE.UTF-8")
+                return True
+            except locale.Error:
+                pass
+    return False
+
+
+@needs_library
+def test_a_locale_with_a_comma_for_a_point_leaves_formatting_to_python(tmp_path, monkeypatch):
+    import locale
+
+    previous = locale.setlocale(locale.LC_NUMERIC)
+    if not _comma_locale(tmp_path, monkeypatch):
+        pytest.skip("no locale with a decimal comma here, and none can be made (Debian: the locales package)")
+    try:
+        assert locale.localeconv()["decimal_point"] == ","
+        block = np.array([[1e-310, 0.125, 1e17]])  # values the library gives to snprintf, which would write ','
+        assert csv_native.format_block(block, "f", 2, ",") is None
+        out = io.StringIO()
+        csv_write.write_table(out, block, fmt="%.2f")
+        assert out.getvalue() == _python(block, "%.2f")
+        assert csv_native.parse_block(b"17.279209603239302\n", 1, ",") is None  # strtod would read a comma
+    finally:
+        locale.setlocale(locale.LC_NUMERIC, previous)
 
 
 @needs_library

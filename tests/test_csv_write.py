@@ -56,24 +56,45 @@ def test_a_value_too_long_for_the_vector_path_sends_the_block_to_python():
 
 @pytest.mark.parametrize("as_columns", [False, True], ids=["table", "columns"])
 def test_check_finite_names_the_first_row_that_is_not_a_number_and_allows_the_missing_ones(as_columns):
-    from ironcal.csv_write import check_finite
+    from ironcal.csv_write import check_finite, check_finite_columns
     from ironcal.errors import CalibrationError
+
+    def check(table, **kw):
+        if as_columns:
+            check_finite_columns([table[:, j] for j in range(table.shape[1])], "out.csv", "a heading", **kw)
+        else:
+            check_finite(table, "out.csv", "a heading", **kw)
 
     table = np.arange(30.0).reshape(10, 3)
     table[4, 2], table[6, 0] = np.nan, np.inf
-    given = [table[:, j] for j in range(3)] if as_columns else table
     with pytest.raises(CalibrationError, match=r"sample 5: an overflow"):
-        check_finite(given, "out.csv", "a heading")
+        check(table)
     missing = np.zeros(10, dtype=bool)
     missing[4] = True  # row 5's nan is the documented "no value": the infinity of row 7 is still refused
     with pytest.raises(CalibrationError, match=r"sample 7: an overflow"):
-        check_finite(given, "out.csv", "a heading", missing=missing)
+        check(table, missing=missing)
     table[6, 0] = 1.0
-    check_finite([table[:, j] for j in range(3)] if as_columns else table, "out.csv", missing=missing)
-    missing[4] = False
+    check(table, missing=missing)
     with pytest.raises(CalibrationError):
-        check_finite(table, "out.csv")
+        check(table)
     check_finite(table[:, 0], "out.csv")  # one column, all finite
+
+
+def test_write_columns_is_write_table_of_the_stacked_columns():
+    from ironcal.csv_write import write_columns
+
+    rng = np.random.default_rng(2)
+    table = rng.normal(size=(40000, 4)) * 100
+    for fmt in ("%.9g", "%.6f", "%.3e"):
+        by_table, by_columns = io.StringIO(), io.StringIO()
+        write_table(by_table, table, fmt=fmt)
+        write_columns(by_columns, [table[:, j] for j in range(4)], fmt=fmt)
+        assert by_columns.getvalue() == by_table.getvalue()
+    with pytest.raises(ValueError, match="one length"):
+        write_columns(io.StringIO(), [np.zeros(3), np.zeros(4)])
+    out = io.StringIO()
+    write_table(out, [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]], fmt="%.1f")  # a list is rows, as numpy reads it
+    assert out.getvalue() == "1.0,2.0,3.0\n4.0,5.0,6.0\n"
 
 
 def test_apply_of_a_sample_whose_calibrated_value_overflows_writes_nothing(tmp_path, run_cli):

@@ -14,7 +14,8 @@
  *   value. The value is scaled to an integer of N digits by one multiplication or division by an exact
  *   power of ten; where that rounding cannot decide (within 4 units in the last place of a tie), and for
  *   magnitudes beyond it, snprintf writes the value (glibc's printf is correctly rounded, ties to even,
- *   as Python's formatting is); nan and infinities are written as Python writes them.
+ *   as Python's formatting is); nan and infinities are written as Python writes them. In a locale whose
+ *   decimal point is not '.', where snprintf would differ from Python, it refuses every block.
  *
  * Both refuse (-1) when the compiler evaluates doubles in a wider type (FLT_EVAL_METHOD != 0), where a
  * single IEEE rounding is not what the arithmetic gives.
@@ -82,9 +83,12 @@ static const char *parse_field(const char *p, const char *end, double *out) {
         }
         if (p >= end || !is_digit(*p))
             return NULL;
-        for (; p < end && is_digit(*p); p++)
+        for (; p < end && is_digit(*p); p++) {
             if (exponent < 100000)
                 exponent = exponent * 10 + (*p - '0');
+            else
+                exact = 0; /* capped: the power below would be wrong (strtod's, or refused as too long) */
+        }
         if (exponent_negative)
             exponent = -exponent;
     }
@@ -382,6 +386,9 @@ long ironcal_format_block(const double *x, size_t rows, size_t columns, int prec
                           char *out, size_t capacity) {
     if (!EXACT_DOUBLES || columns < 1)
         return -1;
+    const struct lconv *lc = localeconv();
+    if (!lc || strcmp(lc->decimal_point, ".") != 0)
+        return -1; /* snprintf, for the values it is given, would write another point; Python's % never does */
     if (kind == 'g' ? precision < 1 || precision > 15 : kind != 'f' || precision < 0 || precision > 15)
         return -1;
     char format[8];

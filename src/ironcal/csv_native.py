@@ -9,7 +9,10 @@ less CPU a value (``bench/csv_io.py``). Where it is absent, or when the environm
 ``IRONCAL_PURE_PYTHON=1``, :data:`LIBRARY` is None and those paths run instead; every result is the same.
 
 The library states its version (``ironcal_csv_native_version``); one built from another version of the
-source, or by a compiler that does not round each double operation once, is not used.
+source, or by a compiler that does not round each double operation once, is not used. In a locale whose
+decimal point is not ``.`` (a host program's ``setlocale``), the C library's ``strtod`` and ``snprintf``
+would follow it and Python would not: the library then takes only what it does without them, and
+leaves the rest (every block it formats, long fields it parses) to the numpy paths.
 """
 
 import ctypes
@@ -94,8 +97,11 @@ def parse_into(block: bytes, ncols: int, delim: str, out: np.ndarray) -> int | N
 def format_block(block: np.ndarray, kind: str, digits: int, delimiter: str) -> str | None:
     """The CSV text of ``block`` (rows, K) with every value written as ``%.{digits}{kind}`` (``kind`` ``g``,
     digits 1–15, or ``f``, digits 0–15) joined by the one-character ``delimiter``, each row ended by a newline:
-    exactly Python's ``%``. None when the library is absent or the format is not one of those."""
+    exactly Python's ``%``. None when the library is absent, the format is not one of those, or the locale's
+    decimal point is not ``.`` (the library's snprintf would follow it; Python's ``%`` does not)."""
     if LIBRARY is None or len(delimiter) != 1 or not delimiter.isascii() or block.ndim != 2 or not block.shape[1]:
+        return None
+    if not ((kind == "g" and 1 <= digits <= 15) or (kind == "f" and 0 <= digits <= 15)):
         return None
     x = np.ascontiguousarray(block, dtype=np.float64)
     out = np.empty(x.size * _VALUE_BYTES + _HEADROOM, np.uint8)

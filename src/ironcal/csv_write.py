@@ -34,26 +34,33 @@ _POW10 = 10.0 ** np.arange(23)
 _LOG10_2 = float(np.log10(2.0))
 
 
-def write_table(f: IO[str], table: np.ndarray | Sequence[np.ndarray], fmt: str = "%.9g", delimiter: str = ",") -> None:
-    """Write ``table`` (N, K) to ``f`` as N lines of K values formatted by ``fmt`` and joined by ``delimiter``.
+def write_table(f: IO[str], table: np.ndarray, fmt: str = "%.9g", delimiter: str = ",") -> None:
+    """Write ``table`` (N, K) to ``f`` as N lines of K values formatted by ``fmt`` and joined by ``delimiter``."""
+    array = np.asarray(table, dtype=float)
+    if array.ndim == 1:
+        array = array[:, None]
+    _write_blocks(
+        f, (array[i : i + BLOCK_ROWS] for i in range(0, len(array), BLOCK_ROWS)), array.shape[1], fmt, delimiter
+    )
 
-    ``table`` may also be a list of its K columns (each (N,)): the blocks are then put together from them,
-    without the (N, K) table in memory."""
-    columns: list[np.ndarray] | None = None
-    array = np.zeros((0, 0))
-    if isinstance(table, list | tuple):
-        columns = [np.asarray(c, dtype=float) for c in table]
-        n, k = (len(columns[0]) if columns else 0), len(columns)
-    else:
-        array = np.asarray(table, dtype=float)
-        if array.ndim == 1:
-            array = array[:, None]
-        n, k = array.shape
+
+def write_columns(f: IO[str], columns: Sequence[np.ndarray], fmt: str = "%.9g", delimiter: str = ",") -> None:
+    """:func:`write_table` of the table whose K columns are ``columns`` (each (N,)), put together a block at a
+    time (no (N, K) table in memory)."""
+    cols = [np.asarray(c, dtype=float) for c in columns]
+    n = len(cols[0]) if cols else 0
+    if any(c.shape != (n,) for c in cols):
+        raise ValueError("write_columns needs columns of one length, each (N,)")
+    blocks = (np.column_stack([c[i : i + BLOCK_ROWS] for c in cols]) for i in range(0, n, BLOCK_ROWS))
+    _write_blocks(f, blocks, len(cols), fmt, delimiter)
+
+
+def _write_blocks(f: IO[str], blocks, k: int, fmt: str, delimiter: str) -> None:
+    """Write each block (rows, ``k``) of ``blocks`` in turn (see the module docstring for how)."""
     row = delimiter.join([fmt] * k) + "\n"
     vector = _FORMAT.fullmatch(fmt) and len(delimiter) == 1 and k > 0
     native = vector and csv_native.LIBRARY is not None
-    for i in range(0, n, BLOCK_ROWS):
-        block = np.column_stack([c[i : i + BLOCK_ROWS] for c in columns]) if columns else array[i : i + BLOCK_ROWS]
+    for block in blocks:
         text = _native_block(block, fmt, delimiter) if native else None
         if text is None and vector:
             text = format_block(block, fmt, delimiter)
@@ -225,28 +232,29 @@ def _lay_out(z, places, whole, negative, slots) -> None:
         slots[:, width - 1 - j] = c  # a strided column: a third of the CPU of a (width, n) block transposed
 
 
-def check_finite(
-    table: np.ndarray | Sequence[np.ndarray], where: str, what: str = "a calibrated value", missing=None
-) -> None:
+def check_finite(table: np.ndarray, where: str, what: str = "a calibrated value", missing=None) -> None:
     """Refuse to write a table holding NaN or infinity (an overflow of a calculation on extreme values): a
     result that is not a number is never written as if it were one. Raises :class:`CalibrationError`.
 
-    ``table`` (N, K) or (N,), or a list of its columns (each (N,)). ``missing`` (N,) marks the rows whose NaN
-    is the documented "no value" (a heading of an overflowed sample).
+    ``table`` (N, K) or (N,). ``missing`` (N,) marks the rows whose NaN is the documented "no value" (a heading
+    of an overflowed sample).
     """
-    if isinstance(table, list | tuple):
-        columns = [np.asarray(c, dtype=float) for c in table]
-    else:
-        array = np.asarray(table, dtype=float)
-        columns = [array] if array.ndim < 2 else [array[:, j] for j in range(array.shape[1])]
+    array = np.asarray(table, dtype=float)
+    check_finite_columns([array] if array.ndim < 2 else list(array.T), where, what, missing)
+
+
+def check_finite_columns(
+    columns: Sequence[np.ndarray], where: str, what: str = "a calibrated value", missing=None
+) -> None:
+    """:func:`check_finite` of the table whose columns are ``columns`` (each (N,)), without making it."""
     if not columns:
         return
     bad = np.zeros(len(columns[0]), dtype=bool)
     allowed = None if missing is None else np.asarray(missing, dtype=bool)
     for column in columns:
-        not_finite = ~np.isfinite(column)
+        not_finite = ~np.isfinite(np.asarray(column, dtype=float))
         if allowed is not None:
-            not_finite[allowed] &= ~np.isnan(column[allowed])
+            not_finite[allowed] &= ~np.isnan(np.asarray(column, dtype=float)[allowed])
         bad |= not_finite
     if bad.any():
         row = int(np.flatnonzero(bad)[0])

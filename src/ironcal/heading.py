@@ -126,6 +126,8 @@ def tilt_compensated(mag: np.ndarray, accel: np.ndarray, declination_deg: float 
     the same numbers to rounding (:class:`Tilt`). Computed over blocks of :data:`ironcal.vectors.BLOCK`
     samples (each sample's numbers are those of the whole-array expressions; the temporaries stay small)."""
     mag, accel = np.asarray(mag, dtype=float), np.asarray(accel, dtype=float)
+    if mag.ndim != 2 or mag.shape[1] != 3 or accel.shape != mag.shape:
+        raise ValueError(f"tilt_compensated needs mag and accel of one shape (N, 3), not {mag.shape} and {accel.shape}")
     n = len(accel)
     roll, pitch, magnetic, dip = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     for i in range(0, n, BLOCK):
@@ -337,7 +339,7 @@ def write_headings(
     magnetic_heading_deg, true_heading_deg with a declination, dip_deg), atomically; comment lines say
     the frame and where the declination came from."""
     from ironcal.atomic import atomic_write, check_output_path
-    from ironcal.csv_write import check_finite, write_table
+    from ironcal.csv_write import check_finite_columns, write_columns
 
     output = check_output_path(path, force=force, inputs=inputs)
     h = result.headings
@@ -348,7 +350,7 @@ def write_headings(
         columns.append(h.true_deg)
     names.append("dip_deg")
     columns.append(h.dip_deg)
-    check_finite(columns, str(output), "a heading", missing=result.no_heading)  # nan: no heading (overflowed)
+    check_finite_columns(columns, str(output), "a heading", missing=result.no_heading)  # nan: no heading (overflowed)
     with atomic_write(output) as f:
         f.write(
             f"# ironcal heading of {rec.source} with {cal_source or 'a calibration'}"
@@ -365,4 +367,4 @@ def write_headings(
             else "# declination: not given, no true heading\n"
         )
         f.write(",".join(names) + "\n")
-        write_table(f, columns, fmt="%.6f", delimiter=",")  # from the columns: no N×K table
+        write_columns(f, columns, fmt="%.6f", delimiter=",")  # from the columns: no N×K table
