@@ -2,10 +2,10 @@
 
 ``pip install`` compiles ``csv_native.c`` into ``ironcal/_csv_native.so`` when a C compiler is found
 (``hatch_build.py``; no Python headers needed). Where it is present, :mod:`ironcal.csv_region` parses
-plain blocks with :func:`parse_block` and :mod:`ironcal.csv_write` formats ``%.Ng``/``%.Nf`` with
+plain blocks with :func:`parse_into` (straight into the recording's array) and :mod:`ironcal.csv_write` formats ``%.Ng``/``%.Nf`` with
 :func:`format_block`: the same doubles and the same characters as the numpy paths
-(:mod:`ironcal.csv_parse`, :func:`ironcal.csv_write.format_block`) and Python's ``%``, about ten times
-less CPU a value (``bench/csv_io.py``). Where it is absent, or when the environment sets
+(:mod:`ironcal.csv_parse`, :func:`ironcal.csv_write.format_block`) and Python's ``%``, with about a third
+of their CPU (30–60 ns a value here, ``bench/csv_io.py``). Where it is absent, or when the environment sets
 ``IRONCAL_PURE_PYTHON=1``, :data:`LIBRARY` is None and those paths run instead; every result is the same.
 
 The library states its version (``ironcal_csv_native_version``); one built from another version of the

@@ -4,7 +4,7 @@
 blocks and says whether it is plain: ASCII, no comment (``#``), no blank line, no carriage return.
 Then :func:`load` reads the region again in blocks of whole rows into one (N, K) array, so that neither
 the text nor a list of its lines is held in memory: each block of a one-character delimiter is parsed by
-the compiled :func:`ironcal.csv_native.parse_block` where the installation built it, else by
+the compiled :func:`ironcal.csv_native.parse_into` (into place) where the installation built it, else by
 :func:`ironcal.csv_parse.parse_block` (numpy's vector operations; both the same doubles as ``strtod``),
 and a block they do not take (``nan``, spaces, long fields for numpy's) by numpy's C ``loadtxt``, as is a region delimited
 by white space or whose rows end with the delimiter. Anything else — a region that is not plain, a value
