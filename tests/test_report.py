@@ -498,3 +498,21 @@ def test_overflowed_samples_are_marked_and_left_out_of_the_numbers(full):
             "norm"
         ]["before"]
     )
+
+
+def test_a_magnetometer_that_read_zero_throughout_is_refused_with_the_reason(tmp_path, run_cli):
+    rec, cal = tmp_path / "rec.csv", tmp_path / "cal.json"
+    assert run_cli("simulate", "--preset", "paper", "--samples", "300", "--seed", "4", "-o", rec).code == 0
+    assert run_cli("fit", rec, "--method", "paper", "-o", cal).code == 0
+    lines = rec.read_text().splitlines()
+    header = next(i for i, line in enumerate(lines) if not line.startswith("#"))
+    names = lines[header].split(",")
+    for i in range(header + 1, len(lines)):  # a chip that never answered: every reading 0
+        cells = lines[i].split(",")
+        for axis in ("mx", "my", "mz"):
+            cells[names.index(axis)] = "0"
+        lines[i] = ",".join(cells)
+    rec.write_text("\n".join(lines) + "\n")
+    r = run_cli("report", cal, rec, "-o", tmp_path / "out")
+    assert r.code == 2 and "reads zero on all three axes" in r.err and "check the wiring" in r.err, r.err
+    assert not (tmp_path / "out").exists()

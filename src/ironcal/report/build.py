@@ -149,6 +149,14 @@ def build_report(
     flags = _flags(rec, cal, notes)
     usable = np.ones(len(rec), bool) if rec.overflow is None else ~rec.overflow
     every = bool(usable.all())
+    if len(rec) and not np.any(rec.mag[usable]):
+        raise InputError(
+            f"the magnetometer reads zero on all three axes in every one of its {int(usable.sum())} usable "
+            "samples: it measured no field, so there is nothing to report",
+            where=rec.source,
+            hint="a sensor that did not answer (a failed bus read, a chip not powered or not started): check the "
+            "wiring and record again",
+        )
 
     def used(a: np.ndarray) -> np.ndarray:
         """The rows of ``a`` that are usable samples (no copy when all are)."""

@@ -112,7 +112,10 @@ def _before_after(summary: dict) -> str:
     rows = [
         ["|B| mean", f"{b['mean']:.5g} {b['units']}", f"{a['mean']:.5g} {a['units']}"],
         ["|B| std", f"{b['std']:.4g} {b['units']}", f"{a['std']:.4g} {a['units']}"],
-        ["|B| spread (std/mean)", f"{b['spread_percent']:.3f} %", f"{a['spread_percent']:.3f} %"],
+        [
+            "|B| spread (std/mean)",
+            *("-" if x["spread_percent"] is None else f"{x['spread_percent']:.3f} %" for x in (b, a)),
+        ],
     ]
     dip = dyn.get("dip_deg") or {}
     if dip.get("after") is not None:
