@@ -114,6 +114,35 @@ def test_a_level_turn_cannot_tell_the_maps_apart():
     assert "turn the sensor through all directions" in info.value.hint
 
 
+def _exhaustive(mag, force):
+    """Every figure of the detection from all 24 maps on all samples (what the subset ranking shortens)."""
+    maps = frames.signed_permutations()[:24]
+    dips = np.stack([frames.dip_angles_deg(mag @ m.T, force) for m in maps])
+    order = np.argsort(dips.std(axis=1))
+    return maps[order[0]], maps[order[1]], dips[order[0]].std(), dips[order[1]].std()
+
+
+@pytest.mark.parametrize("index", [0, 7, 30, 45])
+def test_a_long_recording_is_ranked_on_a_subset_and_measured_on_all(index):
+    """Beyond RANK_SUBSET samples the maps are ranked on a subset; the winner, the runner-up and their
+    spreads are still those of every map on every sample (blocks of the dip product included)."""
+    truth = frames.signed_permutations()[index]
+    raw, force, *_ = nine_axis(
+        n=3 * frames._DIP_BLOCK + 11, seed=index, axis_map=truth, misalignment_deg=(3.0, -2.0, 1.5)
+    )
+    mag = symmetric_calibrated(raw)
+    use = np.ones(len(mag), dtype=bool)
+    assert use.sum() > frames.RANK_SUBSET
+    found = frames.detect_axis_map(mag, force, inclination_deg=INCLINATION, use=use)
+    best, second, spread, runner_up = _exhaustive(mag, force)
+    np.testing.assert_array_equal(found.matrix, truth)
+    np.testing.assert_array_equal(np.abs(found.matrix), np.abs(best))
+    np.testing.assert_array_equal(found.runner_up, second)
+    assert found.spread_deg == pytest.approx(spread, rel=1e-12)
+    assert found.runner_up_spread_deg == pytest.approx(runner_up, rel=1e-12)
+    assert found.n_samples == len(mag)
+
+
 def test_detection_needs_quasi_static_samples():
     raw, force, *_ = nine_axis(n=100)
     with pytest.raises(CalibrationError, match="only 5 quasi-static samples"):

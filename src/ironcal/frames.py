@@ -45,6 +45,11 @@ MIN_SPREAD_RATIO = 1.5
 STATIC_ACCEL_TOLERANCE = 0.05
 STATIC_RATE_DPS = 10.0
 MIN_STATIC_SAMPLES = 12
+#: Beyond this many quasi-static samples the 24 candidate maps are ranked on every k-th of them (about this
+#: many, spread over the recording like it); the :data:`RANK_FINALISTS` best are then measured on all of them,
+#: which decides and gives every reported figure (the others trail by far more than sampling can change).
+RANK_SUBSET = 20_000
+RANK_FINALISTS = 4
 #: A rotation larger than this between the two frames is a wrong axis map, not a mounting error.
 MAX_ALIGNMENT_DEG = 45.0
 #: A dip spread above this (deg) over quasi-static samples means the frames disagree, not just noise:
@@ -168,12 +173,23 @@ def _candidate_dips_deg(mag: np.ndarray, accel: np.ndarray, maps: np.ndarray) ->
     permutation of ``maps`` (M, 3, 3), given specific force ``accel`` (N, 3): :func:`dip_angles_deg` of
     ``mag @ P.T`` for every P at once (a signed permutation keeps |v|, so each direction is found once).
 
-    (P u)·d = Σᵢⱼ Pᵢⱼ uⱼ dᵢ: one product of the maps with the outer products d uᵀ of every sample."""
-    unit = np.asarray(mag, dtype=float) / vectors.row_norms(mag)[:, None]
-    down = down_directions(accel)
-    outer = (down[:, :, None] * unit[:, None, :]).reshape(len(unit), 9)  # (N, 9): dᵢ uⱼ at 3 i + j
-    cos = maps.reshape(len(maps), 9) @ outer.T
-    return np.degrees(np.arcsin(np.clip(cos, -1.0, 1.0, out=cos), out=cos), out=cos)
+    (P u)·d = Σᵢⱼ Pᵢⱼ uⱼ dᵢ: one product of the maps with the outer products d uᵀ of the samples, a block
+    of :data:`_DIP_BLOCK` at a time (memory: the result and a block's products)."""
+    mag, accel = np.asarray(mag, dtype=float), np.asarray(accel, dtype=float)
+    flat = maps.reshape(len(maps), 9)
+    out = np.empty((len(maps), len(mag)))
+    for i in range(0, len(mag), _DIP_BLOCK):
+        block = slice(i, i + _DIP_BLOCK)
+        unit = mag[block] / vectors.row_norms(mag[block])[:, None]
+        down = down_directions(accel[block])
+        outer = (down[:, :, None] * unit[:, None, :]).reshape(len(unit), 9)  # (n, 9): dᵢ uⱼ at 3 i + j
+        cos = out[:, block]
+        np.matmul(flat, outer.T, out=cos)
+        np.degrees(np.arcsin(np.clip(cos, -1.0, 1.0, out=cos), out=cos), out=cos)
+    return out
+
+
+_DIP_BLOCK = 65536
 
 
 @dataclass(frozen=True)
@@ -206,7 +222,8 @@ def detect_axis_map(
     ``mag`` (N, 3) hard- and soft-iron corrected field (any unit; use :func:`symmetric_calibration`
     so that no rotation is mixed in); ``accel`` (N, 3) specific force, same rows; ``use`` a mask of
     samples (default :func:`quasi_static`); ``inclination_deg`` the local inclination, whose sign
-    decides between P and -P. Raises CalibrationError when two pairs fit almost equally well.
+    decides between P and -P. Raises CalibrationError when two pairs fit almost equally well. Beyond
+    :data:`RANK_SUBSET` samples a regular subset ranks the maps and the leading ones are measured on all.
     """
     use = quasi_static(accel) if use is None else np.asarray(use, dtype=bool)
     if use.sum() < MIN_STATIC_SAMPLES:
@@ -217,6 +234,10 @@ def detect_axis_map(
         )
     mag, accel = np.asarray(mag, dtype=float)[use], np.asarray(accel, dtype=float)[use]
     candidates = signed_permutations()[:24]  # one member of each ±pair; both share the spread
+    if len(mag) > RANK_SUBSET:
+        step = len(mag) // RANK_SUBSET
+        rough = _candidate_dips_deg(mag[::step], accel[::step], candidates).std(axis=1)
+        candidates = candidates[np.argsort(rough)[:RANK_FINALISTS]]
     dips = _candidate_dips_deg(mag, accel, candidates)
     spreads = dips.std(axis=1)
     order = np.argsort(spreads)
