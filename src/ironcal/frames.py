@@ -10,7 +10,8 @@ once both vectors are in one frame.
 
 * :func:`detect_axis_map` tries the 48 signed permutations and keeps the one whose dip is most
   constant. P and -P give the same spread with opposite dips, so the pair is chosen by the spread
-  and the member by the sign of the inclination (given) or by assuming right-handed frames.
+  and the member by the sign of the inclination (given) or by assuming right-handed frames. A long
+  recording's maps are ranked on a regular subset and the leading ones measured on every sample.
 * :func:`estimate_alignment` finds the small rotation between a calibrated magnetometer frame and
   the accelerometer frame from the same invariance: ``d_k . (R m_k) = sin I`` for every sample k.
 """
