@@ -5,7 +5,9 @@
 A simulated production fleet (``ironcal simulate --fleet``) of --units recordings of --samples samples is
 calibrated by ``ironcal.fleet.run_batch`` on a local cluster of 1 and then 2 single-threaded workers, and by
 a shell loop of ``ironcal fit FILE -o FILE.json`` over the first --loop-files files (one process per file,
-as a script would do it; its rate is per file, so a subset measures it). Rates are recordings per second
+as a script would do it; its rate is per file, so a subset measures it), and by reading and calibrating those
+files one after the other in this process (what no batch can avoid: the loop's time per file over this one
+is the most a batch could gain per core). Rates are recordings per second
 of wall clock from the cluster being up to the last row (cluster start-up, a few seconds, is given
 apart); memory is each worker's peak resident set after the batch. Then the CPU cost of one recording against
 its length (read + fit, this process, one BLAS thread, best of 2 below 300 000 samples) gives the cost per sample, and with it the
@@ -30,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ironcal import FitOptions, calibrate, read_recording
+from ironcal.errors import IroncalError
 from ironcal.fleet import plan, prepare_output, run_batch, write_fleet
 from ironcal.fleet.engine import connect
 from ironcal.fleet.simulate import Production
@@ -83,6 +86,21 @@ def shell_loop(folder: Path, work: Path, n_files: int, method: str) -> dict:
     return {"method": method, "n": len(files), "seconds": seconds, "rate": len(files) / seconds}
 
 
+def in_process(folder: Path, n_files: int, method: str) -> dict:
+    """Reading and calibrating the shell loop's files in this process, one after the other: the work a
+    batch cannot avoid, so the loop's time per file over this one is the most any batch could gain per core."""
+    files = sorted(folder.glob("unit*.csv"))[:n_files]
+    options = FitOptions(method=method)
+    start = time.perf_counter()
+    for f in files:
+        try:
+            calibrate(read_recording(f), options=options)
+        except IroncalError:
+            pass  # the planted defects are refused, as in the loop and the batch
+    seconds = time.perf_counter() - start
+    return {"method": method, "n": len(files), "seconds": seconds, "per_file_s": seconds / len(files)}
+
+
 def per_sample_cost(sizes: list[int], work: Path) -> list[dict]:
     """Read and fit time of one production unit's recording of each size, this process (best of 2)."""
     rows = []
@@ -127,21 +145,23 @@ def main() -> None:
         t = time.perf_counter()
         write_fleet(folder, args.units, seed=1, n_samples=args.samples, n_defects=4)
         print(f"simulated {args.units} units of {args.samples} samples in {time.perf_counter() - t:.1f} s", flush=True)
-        batches, loops = [], []
+        batches, loops, alone = [], [], []
         for method in args.methods:
             for workers in (1, 2):
                 batches.append(batch(folder, work, workers, method))
                 print(batches[-1], flush=True)
             loops.append(shell_loop(folder, work, args.loop_files, method))
             print(loops[-1], flush=True)
+            alone.append(in_process(folder, args.loop_files, method))
+            print(alone[-1], flush=True)
         costs = per_sample_cost(args.sizes, work)
         print(costs, flush=True)
-        report(args, batches, loops, costs)
+        report(args, batches, loops, alone, costs)
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
 
-def report(args, batches: list[dict], loops: list[dict], costs: list[dict]) -> None:
+def report(args, batches: list[dict], loops: list[dict], alone: list[dict], costs: list[dict]) -> None:
     date = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     load = os.getloadavg()[0]
     print(f"\nRun on {date} (load average {load:.1f} on {os.cpu_count()} cores when it ended).\n")
@@ -163,6 +183,22 @@ def report(args, batches: list[dict], loops: list[dict], costs: list[dict]) -> N
             )
         print(
             f"| {method} | shell loop of `ironcal fit` | {loop['n']} | {loop['seconds']:.1f} | {loop['rate']:.2f} | 1× | | |"
+        )
+    print(
+        "\nThe most a batch could gain per core: the shell loop's time per file over the same files read and "
+        "calibrated one after the other in one process (no start-up, no Dask, no output):\n"
+    )
+    print("| method | shell loop, s per file | in one process, s per file | bound per core | batch, 1 worker |")
+    print("|---|---:|---:|---:|---:|")
+    for method in args.methods:
+        loop = next(x for x in loops if x["method"] == method)
+        inner = next(x for x in alone if x["method"] == method)
+        one = next(b for b in batches if b["method"] == method and b["workers"] == 1)
+        bound = (1 / loop["rate"]) / inner["per_file_s"]
+        per_core = one["rate"] / loop["rate"]
+        print(
+            f"| {method} | {1 / loop['rate']:.3f} | {inner['per_file_s']:.4f} | {bound:.1f}× | "
+            f"{per_core:.1f}× ({100 * per_core / bound:.0f} % of the bound) |"
         )
     print("\nCost of one recording against its length (this process, one BLAS thread, `--method auto`):\n")
     print("| samples | CSV (MB) | read (s) | fit (s) | read + fit, CPU (s) | process peak memory so far (MB) |")
