@@ -4,6 +4,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -71,6 +72,16 @@ def test_simulate_fleet_refuses_a_folder_in_use(run_cli, tmp_path):
     assert result.code == 2 and "not empty" in result.err
 
 
+def test_simulate_fleet_with_force_refuses_to_leave_units_its_truth_does_not_describe(run_cli, tmp_path):
+    assert run_cli("simulate", "--fleet", 6, "--samples", 50, "-o", tmp_path / "x").code == 0
+    result = run_cli("simulate", "--fleet", 4, "--samples", 50, "--force", "-o", tmp_path / "x")
+    assert result.code == 2 and "holds 2 unit recording(s) that a fleet of 4 would not replace" in result.err
+    assert "unit0005.csv, unit0006.csv" in result.err, result.err
+    truth = json.loads((tmp_path / "x" / "fleet.truth.json").read_text())
+    assert truth["n_units"] == 6  # untouched
+    assert run_cli("simulate", "--fleet", 6, "--samples", 50, "--seed", 3, "--force", "-o", tmp_path / "x").code == 0
+
+
 # ---------------------------------------------------------------- planning
 
 
@@ -104,6 +115,13 @@ def test_globs_and_folders_name_recordings_and_leave_the_output_out(tmp_path):
         ("device_id,path\nA,\n", "the path is empty"),
         ("device_id,path\nA,a.csv,extra\n", "3 cells but the header names 2 columns"),
         ("device_id,path\n", "a header but no rows"),
+        ("device_id,file\nA,a.csv\n", "m.csv:1: unknown manifest column(s) file"),
+        ("path\na.csv\n", "m.csv:1: the header names no device_id column"),
+        ("device_id,field\nA,40\n", "m.csv:1: the header names no path column"),
+        ("device_id;path\nA;a.csv\n", "m.csv:1: the header's columns are separated by ';'"),
+        ("device_id,path,field,Field\nA,a.csv,40,41\n", "m.csv:1: column field appears twice in the header"),
+        ('# a "comment\n  # indented\ndevice_id,path,field\nA,a.csv,"4\n0"\nC,b.csv,1,x\n', "m.csv:6: 4 cells"),
+        ("", "the manifest is empty"),
     ],
 )
 def test_bad_manifests_are_refused_naming_the_line(tmp_path, text, message):
@@ -130,9 +148,13 @@ def test_manifest_rows_are_relative_to_the_manifest(tmp_path):
     [
         ("field\n40.4abc", "m.csv:2: column field: unknown magnetometer unit 'abc'"),
         ("method\nmagic", "m.csv:2: column method: invalid choice: 'magic'"),
-        ("lat\n33", "m.csv:2: --lon: a place needs both --lat and --lon"),
+        ("lat\n33", "m.csv:2: column lon: a place needs both lat and lon"),
+        ("date\n2026-13-45", "m.csv:2: column date: cannot read the date '2026-13-45'"),
+        ("units\nfurlongs", "m.csv:2: column units: unknown magnetometer unit 'furlongs'"),
+        ("accel-units\nparsecs", "m.csv:2: column accel-units: unknown accelerometer unit 'parsecs'"),
+        ("columns\nfoo", "m.csv:2: column columns: no magnetometer column mx, my, mz among ['foo']"),
         ("no-accel\nmaybe", "m.csv:2: column no-accel: 'maybe' is not yes or no"),
-        ("inclination\n95", "m.csv:2: --inclination: the inclination must be between -90 and 90"),
+        ("inclination\n95", "m.csv:2: column inclination: the inclination must be between -90 and 90"),
     ],
 )
 def test_a_bad_manifest_cell_is_exit_2_before_any_work(run_cli, tmp_path, cells, message):
@@ -144,6 +166,59 @@ def test_a_bad_manifest_cell_is_exit_2_before_any_work(run_cli, tmp_path, cells,
     assert not (tmp_path / "out").exists() and "Traceback" not in result.err
 
 
+def test_a_manifest_that_is_not_utf8_is_named_with_the_byte_and_where(tmp_path):
+    from ironcal.errors import InputError
+
+    manifest = tmp_path / "m.csv"
+    manifest.write_bytes(b"device_id,path\nu\xe9,a.csv\n")  # Latin-1, as a spreadsheet on Windows saves it
+    with pytest.raises(InputError) as caught:
+        read_manifest(manifest, columns=())
+    assert str(caught.value) == f"{manifest}:2:2: the manifest is not UTF-8 text (byte 0xe9)"
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["device_id,file\nA,a.csv\n", "path\na.csv\n", "device_id;path\nA;a.csv\n", b"device_id,path\nu\xe9,a.csv\n"],
+)
+def test_a_file_whose_header_names_a_manifest_column_is_read_as_a_manifest(run_cli, tmp_path, text):
+    """A wrong manifest is exit 2 naming its mistake, not a recording that fails to parse (a row, exit 0)."""
+    manifest = tmp_path / "m.csv"
+    manifest.write_bytes(text if isinstance(text, bytes) else text.encode())
+    result = run_cli("batch", manifest, "-o", tmp_path / "out")
+    assert result.code == 2 and f"{manifest}:" in result.err and "Traceback" not in result.err, result.err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "option, message",
+    [
+        (["--date", "2026-13-45"], "--date: cannot read the date '2026-13-45'"),
+        (["--units", "furlongs"], "--units: unknown magnetometer unit 'furlongs'"),
+        (["--accel-units", "parsecs"], "--accel-units: unknown accelerometer unit 'parsecs'"),
+        (["--columns", "foo,bar"], "--columns: no magnetometer column mx, my, mz among ['foo', 'bar']"),
+    ],
+)
+def test_a_bad_read_option_or_date_is_exit_2_before_any_work(run_cli, tmp_path, option, message):
+    """Each was one error row per recording and exit 0: the worker found it, file after file."""
+    (tmp_path / "a.csv").write_text("1,2,3\n")
+    result = run_cli("batch", tmp_path / "a.csv", "--lat", "33", "--lon", "-6", *option, "-o", tmp_path / "out")
+    assert result.code == 2 and message in result.err, result.err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_folder_leaves_out_the_batches_and_comparisons_inside_it(tmp_path):
+    line = tmp_path / "line"
+    for folder in ("", "batch-nov/cal", "batch-nov/report/u1", "drift", "interrupted/cal", "cal"):
+        (line / folder).mkdir(parents=True, exist_ok=True)
+    for name in ("u1.csv", "batch-nov/results.csv", "batch-nov/report/u1/table.csv", "drift/compare.csv"):
+        (line / name).write_text("1,2,3\n")
+    (line / "interrupted" / "u9.csv").write_text("1,2,3\n")  # cal/ alone: not yet a batch's, still read
+    (line / "cal" / "u8.csv").write_text("1,2,3\n")  # a user's own folder named cal
+    jobs = plan([str(line)], options=FitOptions())
+    assert sorted(Path(j.path).name for j in jobs) == ["u1.csv", "u8.csv", "u9.csv"]
+    assert plan([str(line / "batch-nov")], options=FitOptions())  # named itself, a batch folder is read
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -152,6 +227,8 @@ def test_a_bad_manifest_cell_is_exit_2_before_any_work(run_cli, tmp_path, cells,
         (["{dir}/a.csv", "--accel", "{dir}/a.csv"], "--accel: one accelerometer file cannot go with many recordings"),
         (["{dir}/a.csv", "--workers", 2, "--scheduler", "tcp://127.0.0.1:1"], "--workers: --workers sizes the local"),
         (["{dir}/a.csv", "--field", "-3"], "--field: "),
+        (["{dir}/a.csv", "--resume", "--force"], "--force: --resume keeps what is done, --force redoes everything"),
+        (["compare", "{dir}/nope", "{dir}"], "nope: no such folder"),
         (["compare", "{dir}"], "compare: compare takes two batch folders, not 1"),
         (["compare", "{dir}", "{dir}", "--method", "paper"], "--method: does not apply to batch compare"),
         (["compare", "{dir}", "{dir}"], "not a batch folder (no results.parquet or results.csv)"),
@@ -162,6 +239,14 @@ def test_batch_usage_errors(run_cli, tmp_path, argv, message):
     result = run_cli("batch", *[str(a).replace("{dir}", str(tmp_path)) for a in argv], "-o", tmp_path / "out")
     assert result.code == 2 and message in result.err, result.err
     assert "Traceback" not in result.err
+
+
+def test_an_output_folder_holding_every_input_is_named_as_such(run_cli, tmp_path):
+    (tmp_path / "line").mkdir()
+    (tmp_path / "line" / "a.csv").write_text("1,2,3\n")
+    for given in (tmp_path / "line", tmp_path / "line" / "a.csv"):
+        result = run_cli("batch", given, "-o", tmp_path / "line", "--force")
+        assert result.code == 2 and f"{given}: names only files inside the output folder" in result.err, result.err
 
 
 def test_batch_without_the_fleet_extra_says_how_to_install(run_cli, tmp_path, monkeypatch):
@@ -350,3 +435,41 @@ def test_the_docs_list_every_column_and_the_rule():
     assert f"|z| > {family.LIMIT:g}" in doc and f"{family.MAD_TO_SIGMA} · MAD" in doc
     for f in family.FEATURES:
         assert f"`{f.column}`" in doc or f.column.startswith("offset_")
+
+
+def test_a_manifest_accel_path_is_absolute_and_relative_to_the_manifest(tmp_path, monkeypatch):
+    """Made from the current folder, it was relative: a worker started elsewhere would not find it."""
+    from ironcal.cli import build_parser
+    from ironcal.commands.batch import _row_flags, _row_job
+
+    (tmp_path / "site").mkdir()
+    manifest = tmp_path / "site" / "m.csv"
+    manifest.write_text("device_id,path,accel\nU1,rec/u1.csv,rec/u1_acc.csv\n")
+    monkeypatch.chdir(tmp_path)
+    args = build_parser("batch").parse_args(["batch", "site/m.csv", "-o", "out"])  # relative, as typed
+    (row,) = read_manifest("site/m.csv", columns=tuple(_row_flags()))
+    job = _row_job(row, args)
+    assert job.accel_path == str(tmp_path / "site" / "rec" / "u1_acc.csv")
+    assert job.path == str(tmp_path / "site" / "rec" / "u1.csv")
+
+
+def test_the_progress_rate_and_eta_count_every_row_since_the_start():
+    """Rows come in bursts of a task's recordings; rich's own speed (from its last updates) showed
+    1 260 rec/s and an ETA of 1 s two seconds into a batch running 11 a second."""
+    pytest.importorskip("rich")
+    from rich.progress import Progress
+
+    from ironcal.commands.batch import _rate_columns
+
+    clock = [0.0]
+    progress = Progress(get_time=lambda: clock[0])
+    task_id = progress.add_task("", total=200)
+    rate, eta = _rate_columns()
+    task = progress.tasks[0]
+    assert rate.render(task).plain == "– rec/s" and eta.render(task).plain == "-:--:--"
+    clock[0] = 2.0
+    progress.update(task_id, advance=16)  # one burst, two seconds in
+    clock[0] = 2.001
+    progress.update(task_id, advance=6)
+    assert rate.render(task).plain == "11 rec/s"
+    assert eta.render(task).plain == "0:00:16"  # 178 left at 11 a second

@@ -163,3 +163,26 @@ def test_write_then_read_round_trip(tmp_path):
 def test_common_logger_layouts(tmp_path, text):
     rec = read_recording(write(tmp_path, text))
     assert rec.mag.tolist() == [[1, 2, 3], [4, 5, 6]]
+
+
+def test_an_accelerometer_file_with_a_header_and_no_magnetometer_is_read(tmp_path):
+    """``--accel`` (and a manifest's accel column) took such a file for a recording without a magnetometer
+    and refused it; a header naming mx my mz but no ax ay az was read as the accelerometer."""
+    from ironcal.recording import read_accelerometer
+
+    force = np.array([[0.0, 0.0, -9.80665], [0.0, 9.80665, 0.0], [9.80665, 0.0, 0.0]])
+    path = write(
+        tmp_path,
+        "# units: accel=m/s2\nt,ax,ay,az\n" + "".join(f"{i},{x},{y},{z}\n" for i, (x, y, z) in enumerate(force)),
+    )
+    np.testing.assert_allclose(read_accelerometer(path, 3), force / 9.80665, rtol=1e-15)
+    np.testing.assert_allclose(read_accelerometer(path, 3, accel_units="m/s2"), force / 9.80665, rtol=1e-15)
+    with pytest.raises(InputError, match="accel units given as g but the file declares m/s2"):
+        read_accelerometer(path, 3, accel_units="g")
+    with pytest.raises(InputError, match="3 accelerometer rows but 4 magnetometer rows"):
+        read_accelerometer(path, 4)
+    mag_only = write(tmp_path, "mx,my,mz\n1,2,3\n4,5,6\n", name="mag.csv")
+    with pytest.raises(InputError, match="mag.csv: no accelerometer columns ax ay az"):
+        read_accelerometer(mag_only, 2)
+    headerless = write(tmp_path, "0,0,-1\n0,1,0\n", name="plain.csv")
+    np.testing.assert_array_equal(read_accelerometer(headerless, 2), [[0, 0, -1], [0, 1, 0]])

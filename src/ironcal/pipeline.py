@@ -124,6 +124,8 @@ class FitOptions:
             raise InputError(f"place must be an ironcal.Place, not {type(self.place).__name__}", param="place")
         if self.axes is not None:
             frames.parse_axis_map(self.axes, where=None)
+        if self.date is not None:
+            _geomag().to_datetime(self.date)  # a date that does not parse fails here, before any work
         return self
 
 

@@ -459,6 +459,23 @@ def _numbers(data: _DataRows, delim: str | None, ncols: int, path: str) -> np.nd
     return values
 
 
+def check_columns(names: list[str] | tuple[str, ...], where: str = "--columns") -> None:
+    """Raise :class:`InputError` unless ``names`` (the columns of a file without a header, as ``columns``
+    of :func:`read_recording` takes them) name the magnetometer's mx, my, mz, each quantity once."""
+    colmap, _ = _map_columns(list(names), where)
+    _require_magnetometer(colmap, list(names), where)
+
+
+def _require_magnetometer(colmap: dict[str, int], names: list[str], where: str) -> None:
+    missing = [k for k in ("mx", "my", "mz") if k not in colmap]
+    if missing:
+        raise InputError(
+            f"no magnetometer column {', '.join(missing)} among {names}",
+            where=where,
+            hint="name the columns mx,my,mz (see the README), or pass --columns for a file without a header",
+        )
+
+
 def read_recording(
     path: str | os.PathLike,
     *,
@@ -525,13 +542,7 @@ def read_recording(
     if not colmap and columns is None and ncols >= 3:  # "x,y,z" or a logger's title line: no known names
         names, where = ["mx", "my", "mz"] + [""] * (ncols - 3), path
         colmap, header_units = _map_columns(names, where)
-    missing = [k for k in ("mx", "my", "mz") if k not in colmap]
-    if missing:
-        raise InputError(
-            f"no magnetometer column {', '.join(missing)} among {names}",
-            where=where,
-            hint="name the columns mx,my,mz (see the README), or pass --columns for a file without a header",
-        )
+    _require_magnetometer(colmap, names, where)
 
     values = _numbers(data, delim, ncols, path)
     notes: list[str] = []
@@ -829,13 +840,11 @@ def read_accelerometer(path: str | os.PathLike, rows: int, *, accel_units: str |
     except InputError as exc:
         if "no magnetometer column" not in exc.message:
             raise
-        raise InputError(
-            "no accelerometer columns ax ay az",
-            where=str(path),
-            hint="name them ax,ay,az in the header, or give a file without a header whose first "
-            "three columns are ax ay az",
-        ) from None
-    accel = other.accel if other.accel is not None else other.mag  # headerless: its first three columns
+        accel = _accelerometer_columns(Path(path), str(path), accel_units)  # a header with ax ay az alone
+    else:
+        if other.accel is None and _names_columns(Path(path), str(path)):
+            raise _no_accelerometer(str(path))  # a header naming mx my mz but no ax ay az
+        accel = other.accel if other.accel is not None else other.mag  # headerless: its first three columns
     if len(accel) != rows:
         raise InputError(
             f"{len(accel)} accelerometer rows but {rows} magnetometer rows",
@@ -843,6 +852,38 @@ def read_accelerometer(path: str | os.PathLike, rows: int, *, accel_units: str |
             hint="the accelerometer file must hold the same run, one row per magnetometer row",
         )
     return accel
+
+
+def _accelerometer_columns(p: Path, path: str, accel_units: str | None) -> np.ndarray:
+    """The ``ax ay az`` columns (N, 3) of a file whose header names no magnetometer, in g when the unit is
+    known (the units as :func:`read_recording` resolves them)."""
+    declared, header, _, data = _sections(p, path)
+    colmap, header_units = _map_columns(_header_names(header[1]), f"{path}:{header[0]}") if header else ({}, {})
+    keys = ["ax", "ay", "az"]
+    if not data or not all(k in colmap for k in keys):
+        raise _no_accelerometer(path)
+    _, first_line = data.first()
+    delim = _delimiter(first_line)
+    values = _numbers(data, delim, _count(first_line, delim), path)
+    unit = _resolve_unit(
+        "accel", accel_units, declared.get("accel") or header_units.get("accel"), accel_unit, path, "g"
+    )
+    accel = values[:, [colmap[k] for k in keys]]
+    return accel * ACCEL_UNITS_G[unit] if ACCEL_UNITS_G[unit] is not None and unit != "g" else accel
+
+
+def _names_columns(p: Path, path: str) -> bool:
+    """Whether the file has a header line naming known columns (mx, ax, t ...)."""
+    header = _sections(p, path)[1]
+    return header is not None and bool(_map_columns(_header_names(header[1]), f"{path}:{header[0]}")[0])
+
+
+def _no_accelerometer(path: str) -> InputError:
+    return InputError(
+        "no accelerometer columns ax ay az",
+        where=path,
+        hint="name them ax,ay,az in the header, or give a file without a header whose first three columns are ax ay az",
+    )
 
 
 def declared_axis_map(path: str | os.PathLike) -> str | None:

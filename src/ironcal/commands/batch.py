@@ -7,6 +7,7 @@ a batch runs.
 import argparse
 import copy
 import functools
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
@@ -122,6 +123,12 @@ def _check(args: argparse.Namespace) -> None:
             where="--accel",
             hint="give each recording's accelerometer file in a manifest column named accel",
         )
+    if args.resume and args.force:
+        raise InputError(
+            "--resume keeps what is done, --force redoes everything: give one",
+            where="--force",
+            hint="--resume to continue the batch in FOLDER, --force to calibrate everything again",
+        )
     if args.scheduler is not None and args.workers is not None:
         raise InputError(
             "--workers sizes the local cluster; a cluster at --scheduler has its own workers", where="--workers"
@@ -131,7 +138,7 @@ def _check(args: argparse.Namespace) -> None:
 def _read_options(ns: argparse.Namespace):
     from ironcal.fleet.inputs import ReadOptions
 
-    return ReadOptions(ns.units, ns.accel_units, tuple(ns.columns) if ns.columns else None)
+    return ReadOptions(ns.units, ns.accel_units, tuple(ns.columns) if ns.columns else None).validate()
 
 
 # ---------------------------------------------------------------- manifest rows: the fit options per row
@@ -175,13 +182,25 @@ def _row_job(row, args: argparse.Namespace):
     try:
         parser.parse_args(argv, namespace=ns)
         options = O.fit_options_from(ns).validate()
+        read = _read_options(ns)
     except (argparse.ArgumentError, InputError) as exc:
         text = exc.render(flag_name)[0] if isinstance(exc, InputError) else str(exc)
-        raise InputError(text.replace("argument --", "column "), where=row.where) from None
+        hint = exc.render(flag_name)[1] if isinstance(exc, InputError) else None
+        raise InputError(_as_columns(text), where=row.where, hint=hint and _as_columns(hint)) from None
     accel = None
     if ns.accel is not None:
-        accel = str(Path(ns.accel) if Path(ns.accel).is_absolute() else Path(row.manifest).parent / ns.accel)
-    return Job(row.device_id, row.path, options, _read_options(ns), accel)
+        accel = str(
+            (Path(ns.accel) if Path(ns.accel).is_absolute() else Path(row.manifest).parent / ns.accel).absolute()
+        )
+    return Job(row.device_id, row.path, options, read, accel)
+
+
+def _as_columns(text: str) -> str:
+    """A message about options (``--lon: a place needs both --lat and --lon``) as one about a manifest's
+    columns (``column lon: a place needs both lat and lon``)."""
+    text = re.sub(r" / [a-z_]+=", "", text)  # (the library's name of the parameter, beside the option's)
+    text = re.sub(r"^(?:argument )?--([a-z][a-z0-9-]*)(?=[: ])", r"column \1", text)
+    return re.sub(r"(?<![\w-])--([a-z][a-z0-9-]*)", r"\1", text)
 
 
 # ---------------------------------------------------------------- compare
@@ -253,16 +272,17 @@ class _Display:
         if not self.live:
             return
         from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
+        rate, eta = _rate_columns()
         self.progress = Progress(
             "[progress.description]{task.description}",
             BarColumn(),
             MofNCompleteColumn(),
-            _rate_column(),
+            rate,
             TimeElapsedColumn(),
             "eta",
-            TimeRemainingColumn(),
+            eta,
             console=Console(file=self.out),
             transient=False,
         )
@@ -285,16 +305,33 @@ class _Display:
             self.progress = None
 
 
-def _rate_column():
+def _rate_columns():
+    """The rate (recordings per second) and the time left, both from every row so far over the time since
+    the start: rows arrive in bursts (a task runs several recordings), which rich's own estimate, from its
+    last few updates, takes for bursts of speed."""
+    import datetime
+
     from rich.progress import ProgressColumn
     from rich.text import Text
 
+    def rate(task) -> float | None:
+        elapsed = task.finished_time if task.finished else task.elapsed
+        return task.completed / elapsed if task.completed and elapsed else None
+
     class Rate(ProgressColumn):
         def render(self, task) -> Text:
-            speed = task.finished_speed or task.speed
+            speed = rate(task)
             return Text(f"{speed:.3g} rec/s" if speed else "– rec/s", style="progress.data.speed")
 
-    return Rate()
+    class Eta(ProgressColumn):
+        def render(self, task) -> Text:
+            speed = rate(task)
+            if task.finished or not speed or task.total is None:
+                return Text("-:--:--" if not task.finished else "0:00:00", style="progress.remaining")
+            left = datetime.timedelta(seconds=round((task.total - task.completed) / speed))
+            return Text(str(left), style="progress.remaining")
+
+    return Rate(), Eta()
 
 
 def _print_result(result, out: TextIO) -> None:

@@ -298,7 +298,7 @@ def fit_reference(
         raise CalibrationError(
             f"{len(mag)} samples are too few for the reference fit's {3 * p} parameters "
             f"(at least {MIN_SAMPLES_PER_PARAM * 3 * p})",
-            hint="use a longer stretch of the log (--from/--to), or the whole flight",
+            hint="use a longer stretch of the log ({param:time_from}), or the whole flight",
         )
     rotation = body_to_ned(quat)
     h = rotation.inv().apply(np.asarray(field_ned_ut, dtype=float))

@@ -4,7 +4,7 @@ A manifest is a CSV file with a header holding ``device_id`` and ``path`` (relat
 folder) and, optionally, columns named like the options of ``ironcal fit`` (``field``, ``lat``,
 ``lon``, ``alt``, ``date``, ``method``, ``units`` ...), whose non-empty cells override the batch's
 options for that row. A folder stands for every ``*.csv`` below it; a glob (``*``, ``?``, ``[``,
-``**``) for the files it matches. Outside a manifest, a recording's device id is its file name without
+``**``) for the files it matches; a folder's earlier batch and comparison folders are left out. Outside a manifest, a recording's device id is its file name without
 the suffix (with the folders above it when two files share a name).
 
 Planning reads no recording: it only lists files, so a bad recording becomes a row of the results,
@@ -38,6 +38,20 @@ class ReadOptions:
     mag_units: str | None = None
     accel_units: str | None = None
     columns: tuple[str, ...] | None = None
+
+    def validate(self) -> "ReadOptions":
+        """Return self, or raise :class:`InputError` naming the option (``--units``, ``--accel-units``,
+        ``--columns``) that no recording could be read with: before a batch starts, not once per row."""
+        from ironcal.recording import check_columns
+        from ironcal.units import accel_unit, mag_unit
+
+        if self.mag_units is not None:
+            mag_unit(self.mag_units, where="--units")
+        if self.accel_units is not None:
+            accel_unit(self.accel_units, where="--accel-units")
+        if self.columns is not None:
+            check_columns(self.columns)
+        return self
 
 
 @dataclass(frozen=True)
@@ -77,42 +91,103 @@ class ManifestRow:
 
 
 def is_manifest(path: Path) -> bool:
-    """A CSV file whose first line that is not a comment names the columns ``device_id`` and ``path``."""
+    """A file whose first line that is not blank or a comment (``#``) names a column ``device_id`` or
+    ``path``: a manifest, whose mistakes :func:`read_manifest` then names (not a recording that is not one)."""
     try:
-        with path.open(encoding="utf-8-sig", newline="") as f:
-            for line in f:
-                if line.strip() and not line.lstrip().startswith("#"):
-                    names = {c.strip().lower() for c in next(csv.reader([line]))}
-                    return {"device_id", "path"} <= names
-    except (OSError, UnicodeDecodeError):
+        with path.open("rb") as f:
+            head = f.read(1 << 16).decode("utf-8-sig", errors="replace")
+    except OSError:
         return False
+    for line in head.splitlines():
+        if line.strip() and not line.lstrip().startswith("#"):
+            names = {_column_name(c) for c in re.split(r"[,;\t]", line)}
+            return bool(names & {"device-id", "path"})
     return False
+
+
+def _column_name(cell: str) -> str:
+    """A header cell as a column name: trimmed, unquoted, lower case, ``_`` written ``-``."""
+    return cell.strip().strip('"').strip().lower().replace("_", "-")
+
+
+def _manifest_text(p: Path) -> str:
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise InputError(f"cannot read the manifest: {exc.strerror or exc}", where=str(p)) from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        before = data[: exc.start]
+        line, column = before.count(b"\n") + 1, exc.start - (before.rfind(b"\n") + 1) + 1
+        raise InputError(
+            f"the manifest is not UTF-8 text (byte 0x{data[exc.start]:02x})",
+            where=f"{p}:{line}:{column}",
+            hint="save it as UTF-8 (a spreadsheet's 'CSV UTF-8')",
+        ) from None
+
+
+def _records(text: str):
+    """(line, cells) of each CSV record of ``text`` that is not blank or a comment, ``line`` the physical
+    line it starts on (a quoted cell may hold line breaks). A comment is a line starting with ``#``
+    (after blanks) outside a quoted cell."""
+    kept: list[int] = []  # the physical line of each line given to the reader
+
+    def lines():
+        inside = False  # within a quoted cell: the record goes on
+        for number, line in enumerate(text.splitlines(keepends=True), 1):
+            if not inside and (not line.strip() or line.lstrip().startswith("#")):
+                continue
+            kept.append(number)
+            inside ^= line.count('"') % 2 == 1
+            yield line
+
+    reader = csv.reader(lines())
+    done = 0
+    for cells in reader:
+        first, done = kept[done], reader.line_num
+        yield first, cells
 
 
 def read_manifest(path: str | os.PathLike, columns: Collection[str]) -> list[ManifestRow]:
     """The rows of a manifest; ``columns`` are the override columns allowed besides ``device_id`` and
     ``path`` (``-`` and ``_`` are the same in a name). Raises :class:`InputError` naming the line of a
-    missing cell, an unknown column, a device id that cannot be a file name or a repeated device id."""
+    missing cell, an unknown, repeated or missing column, a device id that cannot be a file name or a
+    repeated device id."""
     p = Path(path)
     allowed = {c.replace("_", "-") for c in columns}
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read the manifest: {exc}", where=str(p)) from None
-    lines = [(n, line) for n, line in enumerate(text.splitlines(), 1) if line.strip() and not line.startswith("#")]
-    if not lines:
+    records = list(_records(_manifest_text(p)))
+    if not records:
         raise InputError("the manifest is empty", where=str(p), hint="its first line names the columns: device_id,path")
-    header_line, header = lines[0][0], [c.strip().lower().replace("_", "-") for c in next(csv.reader([lines[0][1]]))]
+    header_line, header = records[0][0], [_column_name(c) for c in records[0][1]]
+    where = f"{p}:{header_line}"
+    for separator in (";", "\t"):
+        if len(header) == 1 and separator in header[0]:
+            raise InputError(
+                f"the header's columns are separated by {separator!r}",
+                where=where,
+                hint="a manifest is comma-separated: device_id,path[,OPTION...] (a spreadsheet's 'CSV')",
+            )
     unknown = [c for c in header if c not in allowed | {"device-id", "path"}]
     if unknown:
         raise InputError(
             f"unknown manifest column(s) {', '.join(unknown)}",
-            where=f"{p}:{header_line}",
+            where=where,
             hint=f"columns: device_id, path and the options of `ironcal fit` ({', '.join(sorted(allowed))})",
+        )
+    repeated = sorted({c for c in header if header.count(c) > 1})
+    if repeated:
+        raise InputError(f"column {repeated[0]} appears twice in the header", where=where, hint="keep one of them")
+    missing = [name for name in ("device_id", "path") if name.replace("_", "-") not in header]
+    if missing:
+        raise InputError(
+            f"the header names no {' and no '.join(missing)} column",
+            where=where,
+            hint="its first line names the columns: device_id,path[,OPTION...]",
         )
     rows: list[ManifestRow] = []
     seen: dict[str, int] = {}  # device id: line
-    for number, cells in zip([n for n, _ in lines[1:]], csv.reader([line for _, line in lines[1:]])):
+    for number, cells in records[1:]:
         where = f"{p}:{number}"
         if len(cells) != len(header):
             raise InputError(f"{len(cells)} cells but the header names {len(header)} columns", where=where)
@@ -149,23 +224,52 @@ def expand(pattern: str, exclude: Path | None = None) -> list[Path]:
         found = [Path(f) for f in sorted(glob.glob(pattern, recursive=True)) if Path(f).is_file()]
         what, hint = "matches no file", "check the pattern; quote it so that the shell does not expand it"
     elif Path(pattern).is_dir():
-        found = sorted(f for f in Path(pattern).rglob("*.csv") if f.is_file() and not _hidden(f, Path(pattern)))
-        what, hint = "holds no .csv file", "give a glob such as 'logs/**/*.txt' for other names"
+        found = _folder_recordings(Path(pattern))
+        what, hint = "holds no .csv file", "give a glob for other names, such as 'logs/**/*.txt' or 'logs/**/*.ulg'"
     elif Path(pattern).is_file():
         found = [Path(pattern)]
         what, hint = "", None
     else:
         raise InputError("no such file or folder", where=pattern, hint="check the path")
+    named = bool(found)
     if exclude is not None:
         out = Path(os.path.realpath(exclude))
         found = [f for f in found if not Path(os.path.realpath(f)).is_relative_to(out)]
+    if not found and named:
+        raise InputError(
+            "names only files inside the output folder", where=pattern, hint="write the batch to another folder (-o)"
+        )
     if not found:
-        raise InputError(what or "is inside the output folder", where=pattern, hint=hint)
+        raise InputError(what, where=pattern, hint=hint)
     return found
 
 
-def _hidden(path: Path, root: Path) -> bool:
-    return any(part.startswith(".") for part in path.relative_to(root).parts)
+def _folder_recordings(root: Path) -> list[Path]:
+    """The ``*.csv`` files below ``root``, leaving out hidden files and folders and the folders of earlier
+    batches and comparisons (:func:`is_batch_output`): their tables are no recordings."""
+    found = []
+    for folder, subfolders, files in os.walk(root):
+        here = Path(folder)
+        if here != root and is_batch_output(here):
+            subfolders[:] = []
+            continue
+        subfolders[:] = sorted(d for d in subfolders if not d.startswith("."))
+        found += [here / f for f in files if f.endswith(".csv") and not f.startswith(".") and (here / f).is_file()]
+    return sorted(found)
+
+
+def is_batch_output(folder: Path) -> bool:
+    """A folder that ``ironcal batch`` wrote (``cal/`` beside its results tables or ``report/``) or that
+    ``ironcal batch compare`` wrote (its ``compare.csv``)."""
+    from ironcal.fleet.compare import COMPARE_FILE
+    from ironcal.fleet.results import RESULTS_CSV, RESULTS_PARQUET
+    from ironcal.fleet.task import CAL_FOLDER, REPORT_FOLDER
+
+    if (folder / COMPARE_FILE).is_file():
+        return True
+    return (folder / CAL_FOLDER).is_dir() and any(
+        (folder / name).exists() for name in (RESULTS_CSV, RESULTS_PARQUET, REPORT_FOLDER)
+    )
 
 
 def device_ids(paths: list[Path]) -> list[str]:

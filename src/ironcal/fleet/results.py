@@ -63,6 +63,9 @@ NAMES = tuple(name for name, _, _ in COLUMNS)
 TYPES = {name: kind for name, kind, _ in COLUMNS}
 WARNING_SEPARATOR = " | "
 
+#: The batch folder's tables (beside ``cal/``).
+RESULTS_PARQUET, RESULTS_CSV = "results.parquet", "results.csv"
+
 
 def empty_row(device_id: str, path: str, **values) -> dict:
     """A row with every column None but the ones given."""
@@ -133,7 +136,7 @@ def matrix_of(row: dict) -> np.ndarray:
 def write_results(rows: list[dict], folder: str | os.PathLike) -> tuple[Path, Path]:
     """Write ``results.parquet`` and ``results.csv`` in ``folder`` atomically; returns their paths."""
     out = Path(folder)
-    parquet, text = out / "results.parquet", out / "results.csv"
+    parquet, text = out / RESULTS_PARQUET, out / RESULTS_CSV
     _write_parquet(rows, parquet)
     with atomic_write(text) as f:
         f.write(to_csv(rows))
@@ -182,7 +185,11 @@ def _cell(value, kind: str) -> str:
 def read_results(folder: str | os.PathLike) -> list[dict]:
     """The rows of a batch folder: ``results.parquet`` when pyarrow is installed, else ``results.csv``."""
     out = Path(folder)
-    parquet, text = out / "results.parquet", out / "results.csv"
+    parquet, text = out / RESULTS_PARQUET, out / RESULTS_CSV
+    if not out.is_dir():
+        raise InputError(
+            "no such folder" if not out.exists() else "is not a folder", where=str(out), hint="give a batch folder"
+        )
     if not parquet.is_file() and not text.is_file():
         raise InputError(
             "not a batch folder (no results.parquet or results.csv)",

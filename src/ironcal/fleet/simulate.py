@@ -16,6 +16,7 @@ how, and every unit's true offset and matrix). Nothing here fits or flags anythi
 
 import json
 import os
+import re
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -149,7 +150,7 @@ def simulate_fleet(
     production = production or Production()
     motion = Motion(motion) if isinstance(motion, str) else motion
     plan = defect_plan(n_units, n_defects, seed)
-    width = max(4, len(str(n_units)))
+    width = _id_width(n_units)
     for k in range(n_units):
         unit_seed = int(np.random.SeedSequence([seed, k]).generate_state(1, np.uint64)[0] >> 1)
         rng = np.random.default_rng(unit_seed)
@@ -183,6 +184,11 @@ def simulate_fleet(
         yield Unit(device_id, rec, defect, detail, offset, matrix, unit_seed)
 
 
+def _id_width(n_units: int) -> int:
+    """Digits of the units' numbers in their device ids (unit0001 ...)."""
+    return max(4, len(str(n_units)))
+
+
 def write_fleet(folder: str | os.PathLike, n_units: int, *, force: bool = False, **kwargs) -> dict:
     """Write the fleet of :func:`simulate_fleet` (same keywords) into ``folder`` (created; an existing
     non-empty folder only with ``force``): ``unitNNNN.csv`` and :data:`TRUTH_FILE`. Returns the truth."""
@@ -193,6 +199,20 @@ def write_fleet(folder: str | os.PathLike, n_units: int, *, force: bool = False,
         raise InputError("the folder is not empty", where=str(out), hint="pass --force to write into it anyway")
     if not out.parent.is_dir():
         raise InputError("the output folder's parent does not exist", where=str(out.parent))
+    if out.is_dir():
+        width = _id_width(n_units)
+        written = {f"unit{k + 1:0{width}d}.csv" for k in range(n_units)}
+        stale = sorted(
+            f.name for f in out.glob("unit*.csv") if re.fullmatch(r"unit\d+\.csv", f.name) and f.name not in written
+        )
+        if stale:
+            raise InputError(
+                f"the folder holds {len(stale)} unit recording(s) that a fleet of {n_units} would not replace "
+                f"({', '.join(stale[:3])}{', ...' if len(stale) > 3 else ''}), and its {TRUTH_FILE} would not "
+                "describe them",
+                where=str(out),
+                hint="write the fleet into an empty folder, or remove those files first",
+            )
     out.mkdir(exist_ok=True)
     production = kwargs.get("production") or Production()
     units = []
