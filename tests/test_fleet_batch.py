@@ -125,7 +125,8 @@ def test_a_batch_of_a_simulated_fleet(fleet, cluster, run_cli, tmp_path):
     assert "median absolute deviation (MAD)" in page and f"more than {LIMIT:g} robust sigma" in page
     assert all(f"<b>{device}</b>" in page for device in flagged)
     assert "<link" not in page and 'src="http' not in page and "data:image/png;base64," in page
-    assert 'class="sortable"' in page
+    assert 'class="sortable"' in page and "<th>offset unit</th>" in page
+    assert "(refused): refused" not in page  # the reason says it
 
     # --resume: nothing done is done again (refused and unreadable files are tried again)
     stamps = {r["device_id"]: cal_path(out, r["device_id"]).stat().st_mtime_ns for r in rows if r["status"] == "ok"}

@@ -39,6 +39,7 @@ TABLE = (
     ("offset_x", "offset x", "{:.2f}"),
     ("offset_y", "offset y", "{:.2f}"),
     ("offset_z", "offset z", "{:.2f}"),
+    ("input_units", "offset unit", None),
     ("anisotropy_percent", "soft iron %", "{:.2f}"),
     ("spread_before_percent", "|B| spread before %", "{:.2f}"),
     ("spread_after_percent", "|B| spread after %", "{:.3f}"),
@@ -90,10 +91,13 @@ def render(rows: list[dict], scales: list[Scale], common: dict) -> str:
 def _flagged_section(flagged: list[dict]) -> str:
     if not flagged:
         return "<p>No device is out of family, and every recording was calibrated.</p>"
-    items = "".join(
-        f"<li><b>{H.esc(r['device_id'])}</b> ({H.esc(r['status'])}): {H.esc(_short(r))}</li>" for r in flagged
-    )
+    items = "".join(f"<li><b>{H.esc(r['device_id'])}</b>{_status_label(r)}: {H.esc(_short(r))}</li>" for r in flagged)
     return f"<ul>{items}</ul>"
+
+
+def _status_label(row: dict) -> str:
+    """`` (status)`` unless the reason begins with it (a refused row's does)."""
+    return "" if _short(row).startswith(row["status"]) else f" ({H.esc(row['status'])})"
 
 
 def _short(row: dict) -> str:
