@@ -473,3 +473,14 @@ def test_the_progress_rate_and_eta_count_every_row_since_the_start():
     progress.update(task_id, advance=6)
     assert rate.render(task).plain == "11 rec/s"
     assert eta.render(task).plain == "0:00:16"  # 178 left at 11 a second
+
+
+def test_an_unreachable_scheduler_leaves_no_folder_behind(run_cli, tmp_path):
+    pytest.importorskip("distributed", reason="the fleet extra is not installed: pip install -e '.[fleet]'")
+    (tmp_path / "a.csv").write_text("1,2,3\n")
+    result = run_cli("batch", tmp_path / "a.csv", "--scheduler", "tcp://127.0.0.1:1", "-o", tmp_path / "out")
+    assert result.code == 2 and "--scheduler: cannot reach the Dask scheduler" in result.err, result.err
+    assert not (tmp_path / "out").exists()
+    (tmp_path / "mine").mkdir()  # a folder that was there before stays
+    result = run_cli("batch", tmp_path / "a.csv", "--scheduler", "tcp://127.0.0.1:1", "-o", tmp_path / "mine")
+    assert result.code == 2 and (tmp_path / "mine").is_dir()

@@ -89,6 +89,7 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
         manifest_columns=tuple(_row_flags()),
         row_job=lambda row: _row_job(row, args),
     )
+    made = not out_dir.exists()
     out_dir = fleet.prepare_output(out_dir, force=args.force, resume=args.resume)
     display = _Display(out, len(jobs), live=not args.no_display)
     try:
@@ -102,6 +103,10 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
             on_start=display.start,
             on_row=display.row,
         )
+    except InputError:
+        if made and display.done == 0:
+            fleet.remove_unused_output(out_dir)  # an unreachable scheduler leaves no empty folder behind
+        raise
     except KeyboardInterrupt:
         display.stop()
         print(

@@ -33,6 +33,7 @@ _EXPORTS = {
     "run_job": "ironcal.fleet.task",
     "run_batch": "ironcal.fleet.engine",
     "prepare_output": "ironcal.fleet.engine",
+    "remove_unused_output": "ironcal.fleet.engine",
     "connect": "ironcal.fleet.engine",
     "require": "ironcal.fleet.engine",
     "BatchResult": "ironcal.fleet.engine",
@@ -51,7 +52,7 @@ __all__ = sorted(_EXPORTS)
 
 if TYPE_CHECKING:
     from ironcal.fleet.compare import compare_batches, write_comparison
-    from ironcal.fleet.engine import BatchResult, connect, prepare_output, require, run_batch
+    from ironcal.fleet.engine import BatchResult, connect, prepare_output, remove_unused_output, require, run_batch
     from ironcal.fleet.family import flag
     from ironcal.fleet.inputs import Job, ReadOptions, plan, read_manifest
     from ironcal.fleet.results import COLUMNS, read_results, write_results

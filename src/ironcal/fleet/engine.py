@@ -116,6 +116,16 @@ def prepare_output(out_dir: str | os.PathLike, *, force: bool, resume: bool, cal
     return out
 
 
+def remove_unused_output(out_dir: str | os.PathLike) -> None:
+    """Remove a batch folder that :func:`prepare_output` made and nothing was written to (it and its empty
+    ``cal/``); anything else is left as it is."""
+    out = Path(out_dir)
+    if out.is_dir() and not _holds_files(out):
+        with contextlib.suppress(OSError):
+            (out / CAL_FOLDER).rmdir()
+            out.rmdir()
+
+
 def _holds_files(folder: Path) -> bool:
     """Anything in ``folder`` but an empty ``cal/`` (what a batch that never started leaves)."""
     return any(p.name != CAL_FOLDER or not p.is_dir() or any(p.iterdir()) for p in folder.iterdir())
