@@ -207,16 +207,53 @@ def test_a_bad_read_option_or_date_is_exit_2_before_any_work(run_cli, tmp_path, 
 
 
 def test_a_folder_leaves_out_the_batches_and_comparisons_inside_it(tmp_path):
+    from ironcal.fleet.compare import COLUMNS as COMPARE_COLUMNS
+    from ironcal.fleet.results import NAMES
+
     line = tmp_path / "line"
-    for folder in ("", "batch-nov/cal", "batch-nov/report/u1", "drift", "interrupted/cal", "cal"):
+    for folder in ("", "batch-nov/cal", "batch-nov/report/u1", "drift", "interrupted/cal", "cal", "site/cal"):
         (line / folder).mkdir(parents=True, exist_ok=True)
-    for name in ("u1.csv", "batch-nov/results.csv", "batch-nov/report/u1/table.csv", "drift/compare.csv"):
+    (line / "site" / "report").mkdir()
+    for name in ("u1.csv", "batch-nov/report/u1/table.csv", "site/cal/e.csv", "site/results.csv"):
         (line / name).write_text("1,2,3\n")
+    (line / "batch-nov" / "results.csv").write_text(",".join(NAMES) + "\n")
+    (line / "drift" / "compare.csv").write_text(",".join(COMPARE_COLUMNS) + "\n")
     (line / "interrupted" / "u9.csv").write_text("1,2,3\n")  # cal/ alone: not yet a batch's, still read
     (line / "cal" / "u8.csv").write_text("1,2,3\n")  # a user's own folder named cal
-    jobs = plan([str(line)], options=FitOptions())
-    assert sorted(Path(j.path).name for j in jobs) == ["u1.csv", "u8.csv", "u9.csv"]
+    left_out: list[Path] = []
+    jobs = plan([str(line)], options=FitOptions(), left_out=left_out)
+    names = sorted(str(Path(j.path).relative_to(line)) for j in jobs)
+    assert names == ["cal/u8.csv", "interrupted/u9.csv", "site/cal/e.csv", "site/results.csv", "u1.csv"]
+    assert sorted(left_out) == [line / "batch-nov", line / "drift"]
     assert plan([str(line / "batch-nov")], options=FitOptions())  # named itself, a batch folder is read
+
+
+def test_a_stray_quote_in_a_plain_cell_is_a_character_and_an_unclosed_quote_is_named(tmp_path):
+    from ironcal.errors import InputError
+
+    manifest = tmp_path / "m.csv"
+    manifest.write_text('device_id,path\nu1,a"b.csv\n# a comment\n\nu2,x.csv\n')
+    rows = read_manifest(manifest, columns=())
+    assert [(r.device_id, Path(r.path).name, r.line) for r in rows] == [("u1", 'a"b.csv', 2), ("u2", "x.csv", 5)]
+    manifest.write_text('device_id,path\nu1,"a.csv\nu2,b.csv\nu3,c.csv\n')
+    with pytest.raises(InputError) as caught:
+        read_manifest(manifest, columns=())
+    assert str(caught.value) == f"{manifest}:2: a quoted cell opens here and is never closed"
+    manifest.write_text('device_id,path\nu1,"a.csv\n' + "u2,b.csv\n" * 20_000)  # beyond csv's cell size limit
+    with pytest.raises(InputError, match="m.csv:2: a quoted cell opens here and is never closed"):
+        read_manifest(manifest, columns=())
+
+
+def test_a_recording_with_a_device_id_column_is_a_recording_not_a_manifest(tmp_path):
+    from ironcal.fleet.inputs import is_manifest
+
+    recording = tmp_path / "r.csv"
+    recording.write_text("device_id,t,mx,my,mz\n7,0,1,2,3\n7,1,2,3,4\n")
+    assert not is_manifest(recording)
+    recording.write_text("device_id,path,mx_uT,my_uT,mz_uT\n7,x,1,2,3\n")
+    assert not is_manifest(recording)
+    recording.write_text("Device_ID,Path,lat,lon\nA,a.csv,33,-6\n")
+    assert is_manifest(recording)
 
 
 @pytest.mark.parametrize(
@@ -473,6 +510,12 @@ def test_the_progress_rate_and_eta_count_every_row_since_the_start():
     progress.update(task_id, advance=6)
     assert rate.render(task).plain == "11 rec/s"
     assert eta.render(task).plain == "0:00:16"  # 178 left at 11 a second
+    resumed = progress.add_task("", total=200)  # --resume: 100 rows kept at once, then 10 fitted in a second
+    progress.update(resumed, advance=100, kept=100)
+    clock[0] = 3.001
+    progress.update(resumed, advance=10, kept=100)
+    task = progress.tasks[1]
+    assert rate.render(task).plain == "10 rec/s" and eta.render(task).plain == "0:00:09"
 
 
 def test_an_unreachable_scheduler_leaves_no_folder_behind(run_cli, tmp_path):
@@ -484,3 +527,9 @@ def test_an_unreachable_scheduler_leaves_no_folder_behind(run_cli, tmp_path):
     (tmp_path / "mine").mkdir()  # a folder that was there before stays
     result = run_cli("batch", tmp_path / "a.csv", "--scheduler", "tcp://127.0.0.1:1", "-o", tmp_path / "mine")
     assert result.code == 2 and (tmp_path / "mine").is_dir()
+
+
+def test_numpy_numbers_are_dates():
+    from ironcal.geomag import to_datetime
+
+    assert FitOptions(date=np.int64(2024)).validate() and to_datetime(np.float32(2024.5)).month == 7

@@ -184,5 +184,13 @@ def test_an_accelerometer_file_with_a_header_and_no_magnetometer_is_read(tmp_pat
     mag_only = write(tmp_path, "mx,my,mz\n1,2,3\n4,5,6\n", name="mag.csv")
     with pytest.raises(InputError, match="mag.csv: no accelerometer columns ax ay az"):
         read_accelerometer(mag_only, 2)
+    wide = write(tmp_path, "t,ax,ay,az\n0,0,0\n1,0,9\n", name="wide.csv")
+    with pytest.raises(InputError, match="wide.csv:1: the header names 4 columns but the data rows have 3"):
+        read_accelerometer(wide, 2)
+    conflict = write(tmp_path, "# units: accel=m/s2\nt,ax_g,ay_g,az_g\n0,0,0,1\n1,0,1,0\n", name="conflict.csv")
+    with pytest.raises(
+        InputError, match="the header says the accel columns are in g but the '# units:' line says m/s2"
+    ):
+        read_accelerometer(conflict, 2)
     headerless = write(tmp_path, "0,0,-1\n0,1,0\n", name="plain.csv")
     np.testing.assert_array_equal(read_accelerometer(headerless, 2), [[0, 0, -1], [0, 1, 0]])

@@ -236,7 +236,7 @@ def detect_axis_map(
     mag, accel = np.asarray(mag, dtype=float)[use], np.asarray(accel, dtype=float)[use]
     candidates = signed_permutations()[:24]  # one member of each ±pair; both share the spread
     if len(mag) > RANK_SUBSET:
-        step = len(mag) // RANK_SUBSET
+        step = -(-len(mag) // RANK_SUBSET)  # ceil: at most RANK_SUBSET samples
         rough = _candidate_dips_deg(mag[::step], accel[::step], candidates).std(axis=1)
         candidates = candidates[np.argsort(rough)[:RANK_FINALISTS]]
     dips = _candidate_dips_deg(mag, accel, candidates)

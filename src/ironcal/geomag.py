@@ -18,6 +18,7 @@ geocentric field back to geodetic north and down on the way out.
 """
 
 import math
+import numbers
 import re
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
@@ -163,7 +164,7 @@ def to_datetime(date: DateLike) -> datetime:
         return date.astimezone(UTC).replace(tzinfo=None) if date.tzinfo else date
     if isinstance(date, Date):
         return datetime.combine(date, datetime.min.time())
-    if isinstance(date, int | float) and not isinstance(date, bool):
+    if isinstance(date, numbers.Real) and not isinstance(date, bool):  # numpy's too
         return parse_date(repr(float(date)) if math.isfinite(date) else str(date), param="date")
     if isinstance(date, str):
         return parse_date(date, param="date")

@@ -459,11 +459,37 @@ def _numbers(data: _DataRows, delim: str | None, ncols: int, path: str) -> np.nd
     return values
 
 
+def names_magnetometer(names: list[str]) -> bool:
+    """Whether header ``names`` name the magnetometer's mx, my, mz columns (in any of the accepted forms)."""
+    try:
+        colmap, _ = _map_columns(list(names), "")
+    except InputError:
+        return True  # a column named twice: a recording's header, wrong
+    return all(k in colmap for k in ("mx", "my", "mz"))
+
+
 def check_columns(names: list[str] | tuple[str, ...], where: str = "--columns") -> None:
     """Raise :class:`InputError` unless ``names`` (the columns of a file without a header, as ``columns``
     of :func:`read_recording` takes them) name the magnetometer's mx, my, mz, each quantity once."""
     colmap, _ = _map_columns(list(names), where)
     _require_magnetometer(colmap, list(names), where)
+
+
+def _check_width(colmap: dict[str, int], names: list[str], ncols: int, where: str) -> None:
+    if max(colmap.values()) >= ncols:
+        raise InputError(f"the header names {len(names)} columns but the data rows have {ncols}", where=where)
+
+
+def _file_units(declared: dict[str, str], header_units: dict[str, str], where: str) -> dict[str, str | None]:
+    """The units a file gives each kind of column (its ``# units:`` line, else its header); a conflict is an error."""
+    for kind, unit in header_units.items():
+        if kind in declared and _canonical(kind, declared[kind]) != _canonical(kind, unit):
+            raise InputError(
+                f"the header says the {kind} columns are in {unit} but the '# units:' line says {declared[kind]}",
+                where=where,
+                hint="make the two agree",
+            )
+    return {kind: declared.get(kind) or header_units.get(kind) for kind in ("mag", "accel", "gyro", "t")}
 
 
 def _require_magnetometer(colmap: dict[str, int], names: list[str], where: str) -> None:
@@ -552,17 +578,8 @@ def read_recording(
         notes.append(note)
         if accel_units is None and guessed_accel_units is not None:
             accel_units = guessed_accel_units
-    if max(colmap.values()) >= ncols:
-        raise InputError(f"the header names {len(names)} columns but the data rows have {ncols}", where=where)
-
-    for kind, unit in header_units.items():
-        if kind in declared and _canonical(kind, declared[kind]) != _canonical(kind, unit):
-            raise InputError(
-                f"the header says the {kind} columns are in {unit} but the '# units:' line says {declared[kind]}",
-                where=where,
-                hint="make the two agree",
-            )
-    units = {kind: declared.get(kind) or header_units.get(kind) for kind in ("mag", "accel", "gyro", "t")}
+    _check_width(colmap, names, ncols, where)
+    units = _file_units(declared, header_units, where)
     mag_u = _resolve_unit("mag", mag_units, units["mag"], mag_unit, path, default="counts")
     if mag_units is None and units["mag"] is None:
         notes += _unit_guess(values[:, [colmap[k] for k in ("mx", "my", "mz")]])
@@ -858,16 +875,18 @@ def _accelerometer_columns(p: Path, path: str, accel_units: str | None) -> np.nd
     """The ``ax ay az`` columns (N, 3) of a file whose header names no magnetometer, in g when the unit is
     known (the units as :func:`read_recording` resolves them)."""
     declared, header, _, data = _sections(p, path)
-    colmap, header_units = _map_columns(_header_names(header[1]), f"{path}:{header[0]}") if header else ({}, {})
+    names, where = (_header_names(header[1]), f"{path}:{header[0]}") if header else ([], path)
+    colmap, header_units = _map_columns(names, where)
     keys = ["ax", "ay", "az"]
     if not data or not all(k in colmap for k in keys):
         raise _no_accelerometer(path)
     _, first_line = data.first()
     delim = _delimiter(first_line)
-    values = _numbers(data, delim, _count(first_line, delim), path)
-    unit = _resolve_unit(
-        "accel", accel_units, declared.get("accel") or header_units.get("accel"), accel_unit, path, "g"
-    )
+    ncols = _count(first_line, delim)
+    _check_width(colmap, names, ncols, where)
+    units = _file_units(declared, header_units, where)
+    values = _numbers(data, delim, ncols, path)
+    unit = _resolve_unit("accel", accel_units, units["accel"], accel_unit, path, "g")
     accel = values[:, [colmap[k] for k in keys]]
     return accel * ACCEL_UNITS_G[unit] if ACCEL_UNITS_G[unit] is not None and unit != "g" else accel
 

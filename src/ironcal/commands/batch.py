@@ -81,6 +81,7 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
     _check(args)
     base = O.fit_options_from(args).validate()
     out_dir = Path(args.output)
+    left_out: list[Path] = []
     jobs = fleet.plan(
         args.inputs,
         options=base,
@@ -88,7 +89,11 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
         exclude=out_dir,
         manifest_columns=tuple(_row_flags()),
         row_job=lambda row: _row_job(row, args),
+        left_out=left_out,
     )
+    if left_out:
+        names = ", ".join(str(f) for f in left_out[:5]) + (", ..." if len(left_out) > 5 else "")
+        print(f"left out {len(left_out)} earlier batch or comparison folder(s) inside the inputs: {names}", file=out)
     made = not out_dir.exists()
     out_dir = fleet.prepare_output(out_dir, force=args.force, resume=args.resume)
     display = _Display(out, len(jobs), live=not args.no_display)
@@ -263,7 +268,7 @@ class _Display:
 
     def __init__(self, out: TextIO, total: int, live: bool):
         self.out, self.total, self.live = out, total, live
-        self.done, self.counts = 0, {"ok": 0, "refused": 0, "error": 0}
+        self.done, self.kept, self.counts = 0, 0, {"ok": 0, "refused": 0, "error": 0}
         self.progress: Progress | None = None  # with its task, once start() made the bar
         self.task: TaskID | None = None
 
@@ -300,9 +305,10 @@ class _Display:
 
     def row(self, row: dict) -> None:
         self.done += 1
+        self.kept += bool(row.get("resumed"))
         self.counts[row["status"]] = self.counts.get(row["status"], 0) + 1
         if self.progress is not None and self.task is not None:
-            self.progress.update(self.task, advance=1, description=self._describe())
+            self.progress.update(self.task, advance=1, description=self._describe(), kept=self.kept)
 
     def stop(self) -> None:
         if self.progress is not None:
@@ -313,7 +319,8 @@ class _Display:
 def _rate_columns():
     """The rate (recordings per second) and the time left, both from every row so far over the time since
     the start: rows arrive in bursts (a task runs several recordings), which rich's own estimate, from its
-    last few updates, takes for bursts of speed."""
+    last few updates, takes for bursts of speed. Rows ``--resume`` kept (the task's ``kept`` field: a hash
+    each) are not work, and do not count."""
     import datetime
 
     from rich.progress import ProgressColumn
@@ -321,7 +328,8 @@ def _rate_columns():
 
     def rate(task) -> float | None:
         elapsed = task.finished_time if task.finished else task.elapsed
-        return task.completed / elapsed if task.completed and elapsed else None
+        done = task.completed - task.fields.get("kept", 0)
+        return done / elapsed if done > 0 and elapsed else None
 
     class Rate(ProgressColumn):
         def render(self, task) -> Text:

@@ -92,7 +92,8 @@ class ManifestRow:
 
 def is_manifest(path: Path) -> bool:
     """A file whose first line that is not blank or a comment (``#``) names a column ``device_id`` or
-    ``path``: a manifest, whose mistakes :func:`read_manifest` then names (not a recording that is not one)."""
+    ``path`` and no magnetometer column (``mx``...: a recording's): a manifest, whose mistakes
+    :func:`read_manifest` then names (not a recording that is not one)."""
     try:
         with path.open("rb") as f:
             head = f.read(1 << 16).decode("utf-8-sig", errors="replace")
@@ -100,8 +101,12 @@ def is_manifest(path: Path) -> bool:
         return False
     for line in head.splitlines():
         if line.strip() and not line.lstrip().startswith("#"):
-            names = {_column_name(c) for c in re.split(r"[,;\t]", line)}
-            return bool(names & {"device-id", "path"})
+            cells = re.split(r"[,;\t]", line)
+            if not {_column_name(c) for c in cells} & {"device-id", "path"}:
+                return False
+            from ironcal.recording import names_magnetometer
+
+            return not names_magnetometer([c.strip().strip('"') for c in cells])  # a logger's device_id column
     return False
 
 
@@ -127,26 +132,62 @@ def _manifest_text(p: Path) -> str:
         ) from None
 
 
-def _records(text: str):
+def _records(text: str, where: str):
     """(line, cells) of each CSV record of ``text`` that is not blank or a comment, ``line`` the physical
     line it starts on (a quoted cell may hold line breaks). A comment is a line starting with ``#``
-    (after blanks) outside a quoted cell."""
+    (after blanks) outside a quoted cell. Raises :class:`InputError` for a quoted cell never closed."""
     kept: list[int] = []  # the physical line of each line given to the reader
+    opened: list[int] = []  # the line where the quoted cell still open began
 
     def lines():
-        inside = False  # within a quoted cell: the record goes on
         for number, line in enumerate(text.splitlines(keepends=True), 1):
+            inside = bool(opened)
             if not inside and (not line.strip() or line.lstrip().startswith("#")):
                 continue
             kept.append(number)
-            inside ^= line.count('"') % 2 == 1
+            if _ends_inside_quotes(line, inside) != inside:
+                opened[:] = [] if inside else [number]
             yield line
 
     reader = csv.reader(lines())
     done = 0
-    for cells in reader:
-        first, done = kept[done], reader.line_num
-        yield first, cells
+    try:
+        for cells in reader:
+            first, done = kept[done], reader.line_num
+            yield first, cells
+    except csv.Error as exc:  # (a cell beyond csv's size limit)
+        if not opened:
+            raise InputError(f"not readable as CSV: {exc}", where=f"{where}:{kept[min(done, len(kept) - 1)]}") from None
+    if opened:
+        raise InputError(
+            "a quoted cell opens here and is never closed",
+            where=f"{where}:{opened[0]}",
+            hint='close the quote, or double it ("") to write a quote inside a quoted cell',
+        )
+
+
+def _ends_inside_quotes(line: str, inside: bool) -> bool:
+    """Whether a CSV line (comma-separated, quotes doubled inside a quoted cell, as :mod:`csv` reads it) ends
+    inside a quoted cell, given whether it started inside one. A quote opens a cell only at its start."""
+    i, n = 0, len(line)
+    at_start = not inside
+    while i < n:
+        c = line[i]
+        if inside:
+            if c == '"':
+                if i + 1 < n and line[i + 1] == '"':
+                    i += 1  # a doubled quote: a quote in the cell
+                else:
+                    inside = False
+        elif c == ",":
+            at_start = True
+            i += 1
+            continue
+        elif c == '"' and at_start:
+            inside = True
+        at_start = False
+        i += 1
+    return inside
 
 
 def read_manifest(path: str | os.PathLike, columns: Collection[str]) -> list[ManifestRow]:
@@ -156,7 +197,7 @@ def read_manifest(path: str | os.PathLike, columns: Collection[str]) -> list[Man
     repeated device id."""
     p = Path(path)
     allowed = {c.replace("_", "-") for c in columns}
-    records = list(_records(_manifest_text(p)))
+    records = list(_records(_manifest_text(p), str(p)))
     if not records:
         raise InputError("the manifest is empty", where=str(p), hint="its first line names the columns: device_id,path")
     header_line, header = records[0][0], [_column_name(c) for c in records[0][1]]
@@ -216,7 +257,7 @@ def check_device_id(device_id: str, where: str) -> None:
         )
 
 
-def expand(pattern: str, exclude: Path | None = None) -> list[Path]:
+def expand(pattern: str, exclude: Path | None = None, left_out: list[Path] | None = None) -> list[Path]:
     """The recordings an input names: a glob's matching files, a folder's ``*.csv`` files (recursively),
     or the file itself; files under ``exclude`` (the batch's output folder) are left out. Raises
     :class:`InputError` when it names nothing."""
@@ -224,7 +265,7 @@ def expand(pattern: str, exclude: Path | None = None) -> list[Path]:
         found = [Path(f) for f in sorted(glob.glob(pattern, recursive=True)) if Path(f).is_file()]
         what, hint = "matches no file", "check the pattern; quote it so that the shell does not expand it"
     elif Path(pattern).is_dir():
-        found = _folder_recordings(Path(pattern))
+        found = _folder_recordings(Path(pattern), left_out)
         what, hint = "holds no .csv file", "give a glob for other names, such as 'logs/**/*.txt' or 'logs/**/*.ulg'"
     elif Path(pattern).is_file():
         found = [Path(pattern)]
@@ -244,14 +285,17 @@ def expand(pattern: str, exclude: Path | None = None) -> list[Path]:
     return found
 
 
-def _folder_recordings(root: Path) -> list[Path]:
+def _folder_recordings(root: Path, left_out: list[Path] | None = None) -> list[Path]:
     """The ``*.csv`` files below ``root``, leaving out hidden files and folders and the folders of earlier
-    batches and comparisons (:func:`is_batch_output`): their tables are no recordings."""
+    batches and comparisons (:func:`is_batch_output`: their tables are no recordings), which are added to
+    ``left_out``."""
     found = []
     for folder, subfolders, files in os.walk(root):
         here = Path(folder)
         if here != root and is_batch_output(here):
             subfolders[:] = []
+            if left_out is not None:
+                left_out.append(here)
             continue
         subfolders[:] = sorted(d for d in subfolders if not d.startswith("."))
         found += [here / f for f in files if f.endswith(".csv") and not f.startswith(".") and (here / f).is_file()]
@@ -259,17 +303,25 @@ def _folder_recordings(root: Path) -> list[Path]:
 
 
 def is_batch_output(folder: Path) -> bool:
-    """A folder that ``ironcal batch`` wrote (``cal/`` beside its results tables or ``report/``) or that
-    ``ironcal batch compare`` wrote (its ``compare.csv``)."""
+    """A folder that ``ironcal batch`` wrote (``cal/`` beside its results table) or that ``ironcal batch
+    compare`` wrote (its ``compare.csv``), told by the tables' first columns, not by their names alone."""
     from ironcal.fleet.compare import COMPARE_FILE
     from ironcal.fleet.results import RESULTS_CSV, RESULTS_PARQUET
-    from ironcal.fleet.task import CAL_FOLDER, REPORT_FOLDER
+    from ironcal.fleet.task import CAL_FOLDER
 
-    if (folder / COMPARE_FILE).is_file():
+    if _starts_with(folder / COMPARE_FILE, "device_id,status,reason,"):
         return True
-    return (folder / CAL_FOLDER).is_dir() and any(
-        (folder / name).exists() for name in (RESULTS_CSV, RESULTS_PARQUET, REPORT_FOLDER)
+    return (folder / CAL_FOLDER).is_dir() and (
+        _starts_with(folder / RESULTS_CSV, "device_id,path,") or (folder / RESULTS_PARQUET).is_file()
     )
+
+
+def _starts_with(path: Path, text: str) -> bool:
+    try:
+        with path.open("rb") as f:
+            return f.read(len(text)) == text.encode()
+    except OSError:
+        return False
 
 
 def device_ids(paths: list[Path]) -> list[str]:
@@ -299,12 +351,14 @@ def plan(
     exclude: Path | None = None,
     manifest_columns: Collection[str] = (),
     row_job: Callable[[ManifestRow], Job] | None = None,
+    left_out: list[Path] | None = None,
 ) -> list[Job]:
     """The jobs of ``inputs`` (globs, folders, recordings, manifests) with the batch's ``options``.
 
     A manifest's rows become jobs through ``row_job`` (which applies its override cells); without it
     a manifest may hold no override column. The same file named twice is one job; a device id given
-    twice is an :class:`InputError`.
+    twice is an :class:`InputError`. The folders of earlier batches found inside folder inputs, left out,
+    are added to ``left_out``.
     """
     read = read or ReadOptions()
     jobs: list[Job] = []
@@ -315,7 +369,7 @@ def plan(
             for row in read_manifest(p, manifest_columns if row_job else ()):
                 jobs.append(row_job(row) if row_job else Job(row.device_id, row.path, options, read, accel_path))
         else:
-            loose += expand(item, exclude)
+            loose += expand(item, exclude, left_out)
     unique: dict[str, Path] = {}
     for f in loose:
         unique.setdefault(os.path.realpath(f), f)
