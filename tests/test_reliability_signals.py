@@ -24,6 +24,14 @@ from pty_device import DeviceThread
 
 SIGNALS = {"SIGINT": signal.SIGINT, "SIGTERM": signal.SIGTERM, "SIGHUP": signal.SIGHUP}
 
+
+def _default_signals() -> None:
+    """Each process under test starts with the default action for these signals, whatever the test runner
+    inherited (under ``nohup`` SIGHUP is ignored, and ironcal then rightly keeps ignoring it)."""
+    for signum in SIGNALS.values():
+        signal.signal(signum, signal.SIG_DFL)
+
+
 #: Runs ironcal's command line with a trigger: ``when`` is "import" (the first import of numpy),
 #: "import-cli" (the import of ironcal.cli, before its main can catch anything) or "write" (after the first
 #: block of rows written), ``signum`` the signal sent to the process itself then. ``entry``: "main"
@@ -75,6 +83,7 @@ def run(when: str, signum: int, *argv, entry: str = "main", cwd=None) -> subproc
         text=True,
         cwd=cwd,
         timeout=120,
+        preexec_fn=_default_signals,
     )
 
 
@@ -137,6 +146,7 @@ def start_acquire(port: str, out: Path, *extra) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_signals,
     )
 
 
@@ -215,6 +225,7 @@ def test_a_signal_while_the_live_page_records_stops_it_with_a_whole_recording(tm
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_signals,
     )
     try:
         url = None
@@ -249,6 +260,7 @@ def test_a_signal_during_board_fit_ends_the_fit_with_its_result_and_files(tmp_pa
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
+            preexec_fn=_default_signals,
         )
         wait_for(lambda: rows(rec) >= 1500, proc, "1500 recorded samples")  # enough turns for the paper's fit
         proc.send_signal(SIGNALS[name])
