@@ -146,15 +146,15 @@ def test_manifest_rows_are_relative_to_the_manifest(tmp_path):
 @pytest.mark.parametrize(
     "cells, message",
     [
-        ("field\n40.4abc", "m.csv:2: column field: unknown magnetometer unit 'abc'"),
-        ("method\nmagic", "m.csv:2: column method: invalid choice: 'magic'"),
+        ("field\n40.4abc", "m.csv:2:3: column field: unknown magnetometer unit 'abc'"),
+        ("method\nmagic", "m.csv:2:3: column method: invalid choice: 'magic'"),
         ("lat\n33", "m.csv:2: column lon: a place needs both lat and lon"),
-        ("date\n2026-13-45", "m.csv:2: column date: cannot read the date '2026-13-45'"),
-        ("units\nfurlongs", "m.csv:2: column units: unknown magnetometer unit 'furlongs'"),
-        ("accel-units\nparsecs", "m.csv:2: column accel-units: unknown accelerometer unit 'parsecs'"),
-        ("columns\nfoo", "m.csv:2: column columns: no magnetometer column mx, my, mz among ['foo']"),
-        ("no-accel\nmaybe", "m.csv:2: column no-accel: 'maybe' is not yes or no"),
-        ("inclination\n95", "m.csv:2: column inclination: the inclination must be between -90 and 90"),
+        ("date\n2026-13-45", "m.csv:2:3: column date: cannot read the date '2026-13-45'"),
+        ("units\nfurlongs", "m.csv:2:3: column units: unknown magnetometer unit 'furlongs'"),
+        ("accel-units\nparsecs", "m.csv:2:3: column accel-units: unknown accelerometer unit 'parsecs'"),
+        ("columns\nfoo", "m.csv:2:3: column columns: no magnetometer column mx, my, mz among ['foo']"),
+        ("no-accel\nmaybe", "m.csv:2:3: column no-accel: 'maybe' is not yes or no"),
+        ("inclination\n95", "m.csv:2:3: column inclination: the inclination must be between -90 and 90"),
     ],
 )
 def test_a_bad_manifest_cell_is_exit_2_before_any_work(run_cli, tmp_path, cells, message):

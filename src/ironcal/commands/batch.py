@@ -185,7 +185,7 @@ def _row_job(row, args: argparse.Namespace):
         action = flags[name]
         if action.nargs == 0:  # a switch such as no-accel: yes/no
             if text.lower() not in _TRUE | _FALSE:
-                raise InputError(f"column {name}: {text!r} is not yes or no", where=row.where)
+                raise InputError(f"column {name}: {text!r} is not yes or no", where=row.cell(name))
             setattr(ns, action.dest, text.lower() in _TRUE)
         else:
             argv += [f"--{name}", text]
@@ -196,7 +196,10 @@ def _row_job(row, args: argparse.Namespace):
     except (argparse.ArgumentError, InputError) as exc:
         text = exc.render(flag_name)[0] if isinstance(exc, InputError) else str(exc)
         hint = exc.render(flag_name)[1] if isinstance(exc, InputError) else None
-        raise InputError(_as_columns(text), where=row.where, hint=hint and _as_columns(hint)) from None
+        text = _as_columns(text)
+        named = re.match(r"column ([a-z0-9-]+)", text)
+        where = row.cell(named[1]) if named else row.where
+        raise InputError(text, where=where, hint=hint and _as_columns(hint)) from None
     accel = None
     if ns.accel is not None:
         accel = str(

@@ -77,17 +77,24 @@ class Job:
 @dataclass(frozen=True)
 class ManifestRow:
     """A manifest's row: ``device_id``, ``path`` (absolute), its ``line`` in ``manifest`` and the
-    non-empty override cells ``values`` (column name -> text)."""
+    non-empty override cells ``values`` (column name -> text); ``columns`` the number (from 1) of each
+    column of the header."""
 
     manifest: str
     line: int
     device_id: str
     path: str
     values: dict[str, str]
+    columns: dict[str, int] = field(default_factory=dict)
 
     @property
     def where(self) -> str:
         return f"{self.manifest}:{self.line}"
+
+    def cell(self, column: str) -> str:
+        """Where the cell of ``column`` is (``file:line:column``), or the row when there is no such column."""
+        number = self.columns.get(column.replace("_", "-"))
+        return f"{self.where}:{number}" if number else self.where
 
 
 def is_manifest(path: Path) -> bool:
@@ -242,7 +249,8 @@ def read_manifest(path: str | os.PathLike, columns: Collection[str]) -> list[Man
         seen[device_id] = number
         full = Path(file) if Path(file).is_absolute() else p.parent / file
         values = {k: v for k, v in row.items() if v != ""}
-        rows.append(ManifestRow(str(p), number, device_id, str(full.absolute()), values))
+        numbers = {name: i for i, name in enumerate(header, 1)}
+        rows.append(ManifestRow(str(p), number, device_id, str(full.absolute()), values, numbers))
     if not rows:
         raise InputError("the manifest has a header but no rows", where=str(p))
     return rows
