@@ -465,7 +465,7 @@ def names_magnetometer(names: list[str]) -> bool:
         colmap, _ = _map_columns(list(names), "")
     except InputError:
         return True  # a column named twice: a recording's header, wrong
-    return all(k in colmap for k in ("mx", "my", "mz"))
+    return not _missing_magnetometer(colmap)
 
 
 def check_columns(names: list[str] | tuple[str, ...], where: str = "--columns") -> None:
@@ -492,8 +492,12 @@ def _file_units(declared: dict[str, str], header_units: dict[str, str], where: s
     return {kind: declared.get(kind) or header_units.get(kind) for kind in ("mag", "accel", "gyro", "t")}
 
 
+def _missing_magnetometer(colmap: dict[str, int]) -> list[str]:
+    return [k for k in ("mx", "my", "mz") if k not in colmap]
+
+
 def _require_magnetometer(colmap: dict[str, int], names: list[str], where: str) -> None:
-    missing = [k for k in ("mx", "my", "mz") if k not in colmap]
+    missing = _missing_magnetometer(colmap)
     if missing:
         raise InputError(
             f"no magnetometer column {', '.join(missing)} among {names}",
@@ -604,8 +608,8 @@ def read_recording(
         return values[:, colmap[key]] if key in colmap else None
 
     accel, gyro, t = vector("accel"), vector("gyro"), scalar("t")
-    if accel is not None and ACCEL_UNITS_G[acc_u] is not None and acc_u != "g":
-        accel, acc_u = accel * ACCEL_UNITS_G[acc_u], "g"
+    if accel is not None:
+        accel, acc_u = _accel_in_g(accel, acc_u)
     if gyro is not None and GYRO_UNITS_DPS[gyro_u] is not None and gyro_u != "dps":
         gyro, gyro_u = gyro * GYRO_UNITS_DPS[gyro_u], "dps"
     if t is not None:
@@ -888,7 +892,13 @@ def _accelerometer_columns(p: Path, path: str, accel_units: str | None) -> np.nd
     values = _numbers(data, delim, ncols, path)
     unit = _resolve_unit("accel", accel_units, units["accel"], accel_unit, path, "g")
     accel = values[:, [colmap[k] for k in keys]]
-    return accel * ACCEL_UNITS_G[unit] if ACCEL_UNITS_G[unit] is not None and unit != "g" else accel
+    return _accel_in_g(accel, unit)[0]
+
+
+def _accel_in_g(accel: np.ndarray, unit: str) -> tuple[np.ndarray, str]:
+    """Specific force (N, 3) and its unit, converted to g when the unit's size is known (counts are not)."""
+    factor = ACCEL_UNITS_G[unit]
+    return (accel * factor, "g") if factor is not None and unit != "g" else (accel, unit)
 
 
 def _names_columns(p: Path, path: str) -> bool:
